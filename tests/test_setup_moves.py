@@ -17,6 +17,7 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
+from cases import coarse_scene
 from conftest import TABLE1
 from gearsight.geometry.points import PointSpec, inspection_points
 from gearsight.io.files import load_gear, load_head, load_machine, load_probe
@@ -41,7 +42,7 @@ def case(tmp_path_factory):
     d = tmp_path_factory.mktemp("moves")
     text = (files("gearsight") / "data/scenes/default.toml").read_text(encoding="utf-8")
     assert re.search(r"^toe_clamps = true", text, re.M), "toe clamps are on by default"
-    coarse = re.sub(r"chordal_tolerance_mm = [0-9.e-]+", "chordal_tolerance_mm = 0.004", text)
+    coarse = coarse_scene(text)
     (d / "scene.toml").write_text(coarse, encoding="utf-8")
     gf = load_gear(TABLE1)
     spec = PointSpec(**{**gf.points.__dict__, "teeth": [1, 7], "sections": 1})
@@ -92,13 +93,24 @@ def test_the_naive_sequence_moves_through_the_toe_clamps_and_fails_verify(case):
     assert who[int(np.argmin(d))] == "body / toe clamps"
 
 
+def _direct_total(case, setups) -> float:
+    """Total time (s) of these setups with the program moving straight between profiles."""
+    seq = [dataclasses.replace(s, direct_moves=True) for s in setups]
+    args = case["pts"], case["head"].positions, case["probe"], case["times"]
+    return time_plan(seq, *args, 10.0)[0]["total"]
+
+
 def test_the_planner_checks_that_move_and_its_plan_passes_verify(case):
     plan, doc, violations, _ = case["checked"]
     assert violations == []
     assert plan.optimality["in_setup_moves_checked"] > 0
     assert plan.optimality["in_setup_moves_unclear"] == 0
     naive = case["naive"][0]
-    assert plan.totals["total"] >= naive.totals["total"] - 1e-9  # the naive order was shorter
+    # the plan is timed as its program runs: straight between profiles
+    assert plan.totals["total"] == pytest.approx(_direct_total(case, plan.setups), abs=1e-12)
+    # made without the scene, the naive plan's program goes through the GOTO points
+    assert not any(s.direct_moves for s in naive.setups)
+    assert all(s.direct_moves for s in plan.setups)
     assert plan.optimality["sequencing_lower_bound_s"] <= plan.totals["total"] + 1e-9
     # the same setups, in another order: the blocked move is gone, not the setup
     key = [(s.index, s.table_angle) for s in plan.setups]
@@ -115,9 +127,10 @@ def test_a_kept_order_is_split_through_a_retracted_route_that_verify_passes(case
     assert bounds["in_setup_moves_retracted"] == 1
     assert len(seq) == len(naive.setups) + 1
     totals, counts, when = time_plan(seq, pts, head.positions, probe, times, 10.0)
-    # the retract and the approach are the only extra time: the straight part is the same move
+    # the retract and the approach are the only extra time over the same order driven
+    # straight: the straight part is the same move
     extra = 2 * float(cmm_move_time(10.0, times))
-    assert totals["total"] == pytest.approx(naive.totals["total"] + extra, abs=1e-9)
+    assert totals["total"] == pytest.approx(_direct_total(case, naive.setups) + extra, abs=1e-9)
     assert counts["setups"] == naive.counts["setups"] + 1
     split = dataclasses.replace(naive, setups=seq, totals=totals, counts=counts,
                                 measurement_time=when)  # fmt: skip

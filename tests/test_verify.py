@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from cases import PH10_SUBSET_HEAD, coarse_scene
 from conftest import TABLE1
 from gearsight.cli import main
 from gearsight.geometry.flank import FLANK_SIGNS, flank_surface
@@ -17,16 +18,7 @@ from gearsight.geometry.frames import rotate_z
 from gearsight.io.files import load_gear
 from gearsight.sight.probe import orientation_angles
 
-HEAD = """
-[head]
-name = "PH10 subset"
-a_step_deg = 15.0
-a_min_deg = 60.0
-a_max_deg = 105.0
-b_step_deg = 45.0
-b_min_deg = -180.0
-b_max_deg = 180.0
-"""
+HEAD = PH10_SUBSET_HEAD
 
 GEAR_POINTS = """
 [points]
@@ -47,7 +39,7 @@ def files(tmp_path_factory):
         __import__("importlib.resources").resources.files("gearsight") / "data/scenes/default.toml"
     ).read()
     # a coarser visibility mesh keeps the tests fast; the plan records it
-    coarse = re.sub(r"chordal_tolerance_mm = [0-9.e-]+", "chordal_tolerance_mm = 0.004", scene)
+    coarse = coarse_scene(scene)
     assert coarse != scene
     (d / "scene.toml").write_text(coarse)
     return d
@@ -149,12 +141,6 @@ def test_exact_paper_method_plan_with_rotary_scans_passes_verify(files, capsys):
     assert rc == 0, out
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known planner gap (issue 11): the planner checks poses and in-setup moves but "
-    "not the retracted CMM move between setups, which verify checks; at 8 mm the move from "
-    "setup 2 to 3 passes the toe clamps closer than 8 mm",
-)
 def test_exact_plan_with_a_larger_clearance_passes_verify(files, capsys):
     # with the beam's and receiver's tubes and the toe clamps, 8 mm leaves the lowest
     # section of two left flanks unreachable from this head: the plan names them

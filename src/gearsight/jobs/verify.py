@@ -30,7 +30,12 @@ from typing import Any
 
 import numpy as np
 
-from gearsight.jobs.verify_moves import HeadPose, check_dmis_path, setup_change
+from gearsight.jobs.verify_moves import (
+    check_between_setups,
+    check_dmis_path,
+    check_rotary_dmis_path,
+    dmis_distances,
+)
 
 #: Kinds of violation, in the order they are reported.
 VIOLATION_KINDS = (
@@ -73,7 +78,9 @@ def scene_for_plan(
     body_clearance : float, optional
         Least distance of probe body and head to the scene (mm); default: the scene's.
     retract : float, optional
-        Approach and retract distance along the beam (mm); default: the plan's, else 10.
+        Distance along the beam from a setup's first and last measuring pose
+        to its ``GOTO`` point, where the moves between setups start and end
+        (mm; ``gearsight verify --clearance``); default: the plan's, else 10.
 
     Returns
     -------
@@ -93,7 +100,7 @@ def scene_for_plan(
         retract = vis["retract_mm"]
     if retract is None:
         retract = 10.0  # gearsight plan's default --clearance
-    for name, v in (("--body-clearance", body_clearance), ("--retract", retract)):
+    for name, v in (("--body-clearance", body_clearance), ("--clearance", retract)):
         if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
             raise InputError(name, f"must be a non-negative distance in mm, got {v!r}")
     return spec.with_check(clearance=body_clearance, retract=float(retract))
@@ -115,8 +122,11 @@ class Verifier:
     scene : Scene
     """
 
-    def __init__(self, doc, gear, probe, scene, thick=None):
+    def __init__(self, doc, gear, probe, scene, thick=None, dmis=None):
         self.doc = doc
+        #: (approach, retract, GOTO clearance) of the DMIS program checked (mm):
+        #: :func:`gearsight.jobs.verify_moves.dmis_distances` unless given.
+        self.dmis = dmis if dmis is not None else dmis_distances(doc)
         self.gear = gear
         self.probe = probe
         self.scene = scene
@@ -188,7 +198,8 @@ class Verifier:
             self.check_measurements()
             self.check_moves()
             check_dmis_path(self)
-            self.check_between_setups()
+            check_rotary_dmis_path(self)
+            check_between_setups(self)
         self.check_coverage()
         return self.violations
 
@@ -445,45 +456,6 @@ class Verifier:
         )
         return bool(np.all(ok))
 
-    # -- between setups ---------------------------------------------------
-    def check_between_setups(self) -> None:
-        """Clearance of the retracted moves from each setup to the next (:func:`setup_change`)."""
-        from gearsight.geometry.frames import rotate_z
-
-        ref_g, a_g, _ = self._poses
-        setups = self.doc["setups"]
-        setup_of = [r[0] for r in self.rows]
-        lasts = [
-            i
-            for i in range(len(self.rows))
-            if i + 1 == len(self.rows) or setup_of[i + 1] != setup_of[i]
-        ]
-        retract = self.scene.spec.check.retract
-        for i in lasts[:-1]:
-            k0, k1 = setup_of[i], setup_of[i + 1]
-            ends = []
-            for row, k in ((i, k0), (i + 1, k1)):
-                h = setups[k]["head"]
-                w = self.rows[row][3]
-                ab = (
-                    (math.radians(h["A_deg"]), math.radians(h["B_deg"]))
-                    if h["A_deg"] is not None and h["B_deg"] is not None
-                    else None
-                )
-                retracted = rotate_z(ref_g[row] - retract * a_g[row], w)
-                ends.append(
-                    HeadPose(retracted, np.array(h["a"], float), np.array(h["o"], float), ab, w)
-                )
-            for stage, d, who in setup_change(self.scene, ends[0], ends[1]):
-                c = self.scene.spec.check.clearance
-                got = f"{d:.3f} mm ({who}) < {c:g} mm" if d >= 0 else f"collision ({who})"
-                self.add(
-                    f"setup change {k0} -> {k1}",
-                    f"clearance on the {stage}, retracted: {got}",
-                    "clearance between setups",
-                    setup=k0,
-                )
-
     # -- coverage ---------------------------------------------------------
     def check_coverage(self) -> None:
         """Every requested (tooth, flank, section) measured at every roll, or excepted."""
@@ -569,6 +541,8 @@ def verify_plan(
     retract: float | None = None,
     perturb=None,
     thick=None,
+    approach_mm: float | None = None,
+    retract_mm: float | None = None,
 ) -> tuple[list[str], Verifier]:
     """Check a loaded plan document in its 3D scene.
 
@@ -587,6 +561,11 @@ def verify_plan(
         The beam's cylinder and the receiver's cone to prove clear at every
         measurement; default: the radii the plan's ``visibility`` records,
         else the documented defaults (:mod:`gearsight.sight.thick_sight`).
+    approach_mm, retract_mm : float, optional
+        ``SNSET/APPRCH`` and ``SNSET/RETRCT`` of the DMIS program checked
+        (``gearsight export --approach/--retract``); default 2 mm each. The
+        program's ``GOTO`` clearance is ``retract`` when given, else the
+        plan's ``settings.clearance_mm`` (:func:`~gearsight.jobs.verify_moves.dmis_distances`).
 
     Returns
     -------
@@ -606,7 +585,13 @@ def verify_plan(
     spec = scene_for_plan(doc, scene, body_clearance, retract)
     from gearsight.sight.thick_sight import thick_for_plan
 
-    v = Verifier(doc, gear, p, Scene(gear, p, spec), thick_for_plan(doc, thick))
+    for name, d in (("--approach", approach_mm), ("--retract", retract_mm)):
+        if d is not None and not (isinstance(d, (int, float)) and math.isfinite(d) and d >= 0):
+            from gearsight.errors import InputError
+
+            raise InputError(name, f"must be a non-negative distance in mm, got {d!r}")
+    dmis = dmis_distances(doc, approach_mm, retract_mm, retract)
+    v = Verifier(doc, gear, p, Scene(gear, p, spec), thick_for_plan(doc, thick), dmis)
     violations = v.run() + check_margins(v)
     v.perturbation = perturb_plan(v, perturb) if perturb is not None else []
     violations += [f"perturbed ({c.name}): {x}" for c in v.perturbation for x in c.violations]

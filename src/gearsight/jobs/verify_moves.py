@@ -1,175 +1,14 @@
-"""Clearance of the moves between setups, done while the probe is retracted.
+"""The DMIS path checks of ``gearsight verify``: runs of setups and the program's segments.
 
-Between two setups the machine does what the DMIS program does
-(``docs/dmis.md``): index the head with the CMM at rest, turn the table the
-shorter way, then move the CMM straight to the next setup's approach. This
-module samples those moves finely enough that no probe point travels more than
-:data:`MOVE_STEP_MM` between two checked sub-poses; :class:`~gearsight.jobs.verify.Verifier`
-reports what it finds.
+The moves between setups are modelled in :mod:`gearsight.sight.setup_change`
+(:func:`~gearsight.sight.setup_change.setup_change`, which the planner calls
+too); :class:`~gearsight.jobs.verify.Verifier` reports what it finds. The
+path within a fixed setup is :func:`gearsight.sight.dmis_path.setup_segments`.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 import numpy as np
-from numpy.typing import NDArray
-
-
-@dataclass(frozen=True)
-class HeadPose:
-    """The probe where a setup is left or entered, retracted, in the machine frame.
-
-    Attributes
-    ----------
-    ref : ndarray, shape (3,)
-        Reference point (laser exit), retracted along ``-a`` (mm).
-    a, o : ndarray, shape (3,)
-        Approach and orientation vectors.
-    ab : tuple of float or None
-        Head tilt A and rotation B (rad), or None for an explicit (a, o).
-    omega : float
-        Table angle (rad).
-    """
-
-    ref: NDArray[np.float64]
-    a: NDArray[np.float64]
-    o: NDArray[np.float64]
-    ab: tuple[float, float] | None
-    omega: float
-
-
-#: Largest distance (mm) any probe point moves between two sampled sub-poses of a move.
-MOVE_STEP_MM = 0.5
-
-
-def _head_rotations(leave: HeadPose, enter: HeadPose, m: int) -> NDArray[np.float64]:
-    """Rotation matrices, shape (m + 1, 3, 3), taking the leaving (a, o) through the index.
-
-    With both A/B known the head turns both axes together, linearly in A and
-    B (``machine_from_probe = rot_z(B) rot_x(A)``, ``docs/conventions.md``);
-    otherwise the probe frame turns about one axis (slerp).
-    """
-    from gearsight.geometry.frames import rot_x, rot_z
-
-    t = np.linspace(0.0, 1.0, m + 1)
-    if leave.ab is not None and enter.ab is not None:
-        (a0, b0), (a1, b1) = leave.ab, enter.ab
-        m_t = rot_z(b0 + t * (b1 - b0)) @ rot_x(a0 + t * (a1 - a0))
-        return m_t @ (rot_z(np.array(b0)) @ rot_x(np.array(a0))).T
-    from scipy.spatial.transform import Rotation, Slerp
-
-    frames = [np.column_stack([p.a, p.o, np.cross(p.a, p.o)]) for p in (leave, enter)]
-    rel = Rotation.from_matrix(np.stack([np.eye(3), frames[1] @ frames[0].T]))
-    return Slerp([0.0, 1.0], rel)(t).as_matrix()
-
-
-def _index_angle(leave: HeadPose, enter: HeadPose) -> float:
-    """Upper bound of the angle (rad) the probe turns through during the index."""
-    if leave.ab is not None and enter.ab is not None:
-        return abs(enter.ab[0] - leave.ab[0]) + abs(enter.ab[1] - leave.ab[1])
-    f0, f1 = (np.column_stack([p.a, p.o, np.cross(p.a, p.o)]) for p in (leave, enter))
-    return float(np.arccos(np.clip(0.5 * (np.trace(f1 @ f0.T) - 1.0), -1.0, 1.0)))
-
-
-def setup_change(scene, leave: HeadPose, enter: HeadPose) -> list[tuple[str, float, str]]:
-    """Clearance of the moves from one setup to the next, done while retracted.
-
-    The machine does what the DMIS program (``docs/dmis.md``) does between
-    setups, from the retract of the last measurement of the setup left:
-
-    1. **head index** from (a, o) to (a', o') with the CMM at rest: the tilt
-       joint (pivot) stays put and the probe turns about it, at the old table
-       angle omega;
-    2. **table rotation** from omega to omega', the shorter way (``ROTAB
-       ... SHORT``), with the probe at rest in the machine frame;
-    3. **CMM move** in a straight line to the approach (retracted) pose of
-       the first measurement of the next setup.
-
-    Each stage is checked against gear, fixture and table in the gear frame.
-    Stages 1 and 2 are sampled so that no probe point moves more than
-    :data:`MOVE_STEP_MM` between sub-poses (the probe's reach times the turn
-    angle for the index, the probe's radius bound times the table turn for
-    the rotation), and each sub-pose must clear by the clearance plus half
-    that step, which bounds the whole motion; stage 3 is a translation,
-    marched exactly by :meth:`gearsight.sight.scene.Scene.clearance_ok`.
-
-    Parameters
-    ----------
-    scene : Scene
-    leave, enter : HeadPose
-        The retracted poses where the setup is left and the next entered.
-
-    Returns
-    -------
-    list of (stage, distance, parts)
-        Empty, or the first stage that does not keep the clearance (the later
-        ones start from where it fails): its name, the least distance found
-        over its failing sub-poses (mm; negative: the parts overlap) and the
-        closest probe and environment parts there. For the straight move the
-        distance is that of its ends, the move passing closer in between.
-    """
-    from gearsight.geometry.frames import rotate_z
-
-    geo = scene.geometry
-    c = scene.spec.check.clearance
-    out: list[tuple[str, float, str]] = []
-
-    def check(stage, ref_m, a_m, o_m, omega, step, sweep=None) -> bool:
-        ref_g, a_g, o_g = (rotate_z(v, -omega) for v in (ref_m, a_m, o_m))
-        sw = None if sweep is None else rotate_z(sweep, -omega)
-        ok = scene.clearance_ok(ref_g, a_g, o_g, sweep=sw, clearance=c + 0.5 * step)
-        if np.all(ok):
-            return True
-        bad = np.nonzero(~ok)[0]
-        bad = bad[np.linspace(0, bad.size - 1, min(bad.size, 16)).astype(int)]
-        end = bad if sweep is None else np.array([0])
-        d, who = scene.clearance_exact(ref_g[end], a_g[end], o_g[end])
-        if sweep is not None:  # the least distance along a straight move, from its end too
-            d1, who1 = scene.clearance_exact(ref_g + sw, a_g, o_g)
-            d, who = np.r_[d, d1], [*who, *who1]
-        j = int(np.argmin(d))
-        out.append((stage, float(d[j]), who[j]))
-        return False
-
-    # 1. head index about the fixed pivot, at the old table angle
-    pivot = geo.pivot(leave.ref, leave.a, leave.o)
-    angle = _index_angle(leave, enter)
-    m = max(1, math.ceil(geo.reach * angle / MOVE_STEP_MM))
-    rot = _head_rotations(leave, enter, m)
-    a_t, o_t = rot @ leave.a, rot @ leave.o
-    ref_t = pivot - 0.5 * geo.baseline * o_t + (geo.body.length + geo.body.extension_length) * a_t
-    w = np.full(m + 1, leave.omega)
-    if angle > 0 and not check("head index", ref_t, a_t, o_t, w, geo.reach * angle / m):
-        return out  # the later stages start from where the probe is stuck
-    # 2. table rotation with the probe at rest
-    ref1 = ref_t[-1]
-    dw = (enter.omega - leave.omega + math.pi) % (2 * math.pi) - math.pi
-    rho = float(scene.probe_radius_bound(ref1[None])[0])
-    m = max(1, math.ceil(abs(dw) * rho / MOVE_STEP_MM))
-    w = leave.omega + np.linspace(0.0, 1.0, m + 1) * dw
-    n = w.size
-    if dw != 0 and not check(
-        "table rotation",
-        np.broadcast_to(ref1, (n, 3)),
-        np.broadcast_to(enter.a, (n, 3)),
-        np.broadcast_to(enter.o, (n, 3)),
-        w,
-        abs(dw) * rho / m,
-    ):
-        return out
-    # 3. straight CMM move to the next setup's approach pose
-    check(
-        "CMM move to the next setup",
-        ref1[None],
-        enter.a[None],
-        enter.o[None],
-        np.array([enter.omega]),
-        0.0,
-        sweep=(enter.ref - ref1)[None],
-    )
-    return out
 
 
 def dmis_blocks(setups: list[dict]) -> list[list[int]]:
@@ -194,31 +33,45 @@ def dmis_blocks(setups: list[dict]) -> list[list[int]]:
     return blocks
 
 
-def dmis_distances(doc: dict) -> tuple[float, float, float]:
+def dmis_distances(
+    doc: dict,
+    approach: float | None = None,
+    retract: float | None = None,
+    clearance: float | None = None,
+) -> tuple[float, float, float]:
     """(approach, retract, clearance) of the DMIS program (mm) that verify assumes.
 
-    The defaults of :class:`gearsight.outputs.dmis.writer.ExportOptions`
+    Those given (``gearsight verify --approach/--retract/--clearance``, the
+    values the program was exported with), else the defaults of
+    :class:`gearsight.outputs.dmis.writer.ExportOptions`
     (:data:`gearsight.sight.dmis_path.APPROACH_MM` and its neighbours), with
     the clearance the plan records (``settings.clearance_mm``) where it has one.
     """
     from gearsight.sight.dmis_path import APPROACH_MM, CLEARANCE_MM, RETRACT_MM
 
-    clearance = (doc.get("settings") or {}).get("clearance_mm", CLEARANCE_MM)
-    return APPROACH_MM, RETRACT_MM, float(clearance)
+    if clearance is None:
+        clearance = (doc.get("settings") or {}).get("clearance_mm", CLEARANCE_MM)
+    return (
+        float(APPROACH_MM if approach is None else approach),
+        float(RETRACT_MM if retract is None else retract),
+        float(clearance),
+    )
 
 
 def check_dmis_path(verifier) -> None:
     """Clearance along every straight CMM move the DMIS program commands in a fixed setup.
 
     The path is :func:`gearsight.sight.dmis_path.setup_segments` of each run
-    of :func:`dmis_blocks`, with the distances of :func:`dmis_distances`; each
+    of :func:`dmis_blocks`, with the distances of :func:`dmis_distances`, and
+    straight from profile to profile within a setup whose ``profile_moves``
+    is ``"direct"`` (through the ``GOTO`` points otherwise); each
     segment is swept by :meth:`gearsight.sight.scene.Scene.clearance_ok` with
     the scene's clearance, and each one that does not keep it is reported as
     ``"clearance on the DMIS path"``, naming the setup, the profile and the leg.
     """
     from gearsight.sight.dmis_path import profile_runs, setup_segments
 
-    approach, retract, gap = dmis_distances(verifier.doc)
+    approach, retract, gap = verifier.dmis
     ref_g, a_g, o_g = verifier._poses
     rows = verifier.rows
     c = verifier.scene.spec.check.clearance
@@ -227,16 +80,20 @@ def check_dmis_path(verifier) -> None:
         first.setdefault(k, i)
     setups = verifier.doc["setups"]
     for block in dmis_blocks(setups):
-        idx, runs = [], []
+        idx, runs, direct = [], [], []
         for k in block:
             meas = setups[k]["measurements"]
-            for run in profile_runs([(m["tooth"], m["flank"], m["section"]) for m in meas]):
-                runs.append([len(idx) + r for r in range(len(run))])
+            straight = setups[k].get("profile_moves") == "direct"
+            for r, run in enumerate(
+                profile_runs([(m["tooth"], m["flank"], m["section"]) for m in meas])
+            ):
+                runs.append([len(idx) + q for q in range(len(run))])
+                direct.append(straight and r > 0)  # a new setup starts at a GOTO
                 idx.extend(first[k] + j for j in run)
         if not idx:
             continue
         idx = np.array(idx)
-        segs = setup_segments(ref_g[idx], a_g[idx], runs, approach, retract, gap)
+        segs = setup_segments(ref_g[idx], a_g[idx], runs, approach, retract, gap, direct)
         if not segs:
             continue
         start = np.array([s.start for s in segs])
@@ -254,4 +111,121 @@ def check_dmis_path(verifier) -> None:
                 f"{approach:g} mm, retract {retract:g} mm) is below {c:g} mm",
                 "clearance on the DMIS path",
                 int(r),
+            )
+
+
+def check_between_setups(verifier) -> None:
+    """Clearance of the retracted moves from each setup to the next (:func:`setup_change`).
+
+    Each change starts at the ``GOTO`` one retract distance (the scene's,
+    which is the plan's ``clearance_mm``) back along the beam from the last
+    measurement of the setup left, and ends at that of the first measurement
+    of the next, via the safe height the entered setup records (``lift_mm``)
+    where it has one; failures are reported as ``"clearance between setups"``.
+    """
+    import math
+
+    from gearsight.geometry.frames import rotate_z
+    from gearsight.sight.setup_change import HeadPose, setup_change
+
+    v = verifier
+    ref_g, a_g, _ = v._poses
+    setups = v.doc["setups"]
+    setup_of = [r[0] for r in v.rows]
+    lasts = [
+        i for i in range(len(v.rows)) if i + 1 == len(v.rows) or setup_of[i + 1] != setup_of[i]
+    ]
+    retract = v.scene.spec.check.retract
+    c = v.scene.spec.check.clearance
+    for i in lasts[:-1]:
+        k0, k1 = setup_of[i], setup_of[i + 1]
+        ends = []
+        for row, k in ((i, k0), (i + 1, k1)):
+            h = setups[k]["head"]
+            w = v.rows[row][3]
+            ab = (
+                (math.radians(h["A_deg"]), math.radians(h["B_deg"]))
+                if h["A_deg"] is not None and h["B_deg"] is not None
+                else None
+            )
+            retracted = rotate_z(ref_g[row] - retract * a_g[row], w)
+            ends.append(
+                HeadPose(retracted, np.array(h["a"], float), np.array(h["o"], float), ab, w)
+            )
+        lift = float(setups[k1].get("lift_mm", 0.0) or 0.0)
+        for stage, d, who in setup_change(v.scene, ends[0], ends[1], lift):
+            got = f"{d:.3f} mm ({who}) < {c:g} mm" if d >= 0 else f"collision ({who})"
+            v.add(
+                f"setup change {k0} -> {k1}",
+                f"clearance on the {stage}, retracted: {got}",
+                "clearance between setups",
+                setup=k0,
+            )
+
+
+def check_rotary_dmis_path(verifier) -> None:
+    """Clearance along the stepped moves the DMIS program makes for each rotary scan.
+
+    The moves are :func:`gearsight.sight.dmis_path.rotary_segments` with the
+    distances of :func:`dmis_distances`: each straight one is swept at its
+    table angle by :meth:`gearsight.sight.scene.Scene.clearance_ok`; each
+    table step is sampled so that no probe point moves more than
+    :data:`gearsight.sight.setup_change.MOVE_STEP_MM` between two checked
+    angles, each clear by the clearance plus half that step (as
+    :func:`gearsight.sight.setup_change.setup_change` checks a table
+    rotation). Each move that does not keep the clearance is reported as
+    ``"clearance on the DMIS path"``.
+    """
+    import math
+
+    from gearsight.geometry.frames import rotate_z
+    from gearsight.sight.dmis_path import rotary_segments
+    from gearsight.sight.setup_change import MOVE_STEP_MM
+
+    approach, retract, gap = verifier.dmis
+    sc = verifier.scene
+    c = sc.spec.check.clearance
+    rows = verifier.rows
+    setups = verifier.doc["setups"]
+    first: dict[int, int] = {}
+    for i, (k, _j, _, _) in enumerate(rows):
+        first.setdefault(k, i)
+    for k, s in enumerate(setups):
+        if s["kind"] != "rotary_scan" or k not in first:
+            continue
+        idx = first[k] + np.arange(len(s["measurements"]))
+        a_m, o_m = np.array(s["head"]["a"], float), np.array(s["head"]["o"], float)
+        w = np.array([rows[i][3] for i in idx])
+        pos = np.array([rows[i][2]["position"] for i in idx], float)
+        ref_m = rotate_z(pos, w) - verifier.probe.standoff * a_m
+        for seg in rotary_segments(ref_m, a_m, w, approach, retract, gap):
+            if seg.omega0 == seg.omega1:
+                ok = sc.clearance_ok(
+                    rotate_z(seg.start, -seg.omega0)[None],
+                    rotate_z(a_m, -seg.omega0)[None],
+                    rotate_z(o_m, -seg.omega0)[None],
+                    sweep=rotate_z(seg.end - seg.start, -seg.omega0)[None],
+                )
+            else:
+                dw = (seg.omega1 - seg.omega0 + math.pi) % (2 * math.pi) - math.pi
+                rho = float(sc.probe_radius_bound(seg.start[None])[0])
+                m = max(1, math.ceil(abs(dw) * rho / MOVE_STEP_MM))
+                ws = seg.omega0 + np.linspace(0.0, 1.0, m + 1) * dw
+                n = ws.size
+                ok = sc.clearance_ok(
+                    rotate_z(np.broadcast_to(seg.start, (n, 3)), -ws),
+                    rotate_z(np.broadcast_to(a_m, (n, 3)), -ws),
+                    rotate_z(np.broadcast_to(o_m, (n, 3)), -ws),
+                    clearance=c + 0.5 * abs(dw) * rho / m,
+                )
+            if np.all(ok):
+                continue
+            r = int(idx[seg.measurement])
+            _, j, m_, _ = rows[r]
+            verifier.add(
+                verifier.where(k, j, m_),
+                f"clearance on the DMIS path of the rotary scan, {seg.leg} (GOTO clearance "
+                f"{gap:g} mm, approach {approach:g} mm, retract {retract:g} mm) is below {c:g} mm",
+                "clearance on the DMIS path",
+                r,
             )

@@ -41,10 +41,26 @@ def register(subparsers) -> None:
         help="least distance of probe body and head to gear, fixture and table (mm)",
     )
     s.add_argument(
+        "--clearance",
+        type=float,
+        metavar="MM",
+        help="GOTO distance along the beam before and after each profile and setup, where "
+        "the moves between setups start (mm; as exported with gearsight export --clearance; "
+        "default: the plan's, else 10)",
+    )
+    s.add_argument(
+        "--approach",
+        type=float,
+        metavar="MM",
+        help="SNSET/APPRCH distance of the DMIS program checked (mm; as gearsight export "
+        "--approach; default 2)",
+    )
+    s.add_argument(
         "--retract",
         type=float,
         metavar="MM",
-        help="approach/retract distance along the beam (mm; default: the plan's, else 10)",
+        help="SNSET/RETRCT distance of the DMIS program checked (mm; as gearsight export "
+        "--retract; default 2)",
     )
     s.add_argument(
         "--perturb",
@@ -101,7 +117,7 @@ def cmd_verify(args: argparse.Namespace, out: TextIO | None = None) -> int:
     if isinstance(raw, dict) and raw.get("format") == LINE_FORMAT:
         from gearsight.jobs.verify_sweeps import verify_sweeps
 
-        check = verify_sweeps(raw)
+        check = verify_sweeps(raw, args.plan)
         for line in check.violations:
             print(line, file=out)
         print(
@@ -126,7 +142,15 @@ def cmd_verify(args: argparse.Namespace, out: TextIO | None = None) -> int:
             getattr(args, "beam_radius", None), getattr(args, "aperture_radius", None), rec
         )
     violations, v = verify_plan(
-        doc, args.probe, args.scene, args.body_clearance, args.retract, perturb=bounds, thick=thick
+        doc,
+        args.probe,
+        args.scene,
+        args.body_clearance,
+        getattr(args, "clearance", None),
+        perturb=bounds,
+        thick=thick,
+        approach_mm=getattr(args, "approach", None),
+        retract_mm=getattr(args, "retract", None),
     )
     for line in v.notes:
         print(f"note: {line}", file=out)
@@ -144,7 +168,8 @@ def cmd_verify(args: argparse.Namespace, out: TextIO | None = None) -> int:
     spec = v.scene.spec.check
     print(
         f"gearsight verify: {len(v.rows)} measurement(s) in {len(doc['setups'])} setup(s), "
-        f"clearance {spec.clearance:g} mm, retract {spec.retract:g} mm: "
+        f"clearance {spec.clearance:g} mm, DMIS GOTO {v.dmis[2]:g} mm, approach "
+        f"{v.dmis[0]:g} mm, retract {v.dmis[1]:g} mm: "
         f"{len(violations)} violation(s)",
         file=out,
     )
