@@ -5,7 +5,7 @@ one head index, from one measuring pose to the next. ``gearsight verify``
 (:class:`gearsight.jobs.verify.Verifier`) checks each such move as a straight
 translation of the probe between the two poses, and the move from one setup
 to the next as retract (``retract`` mm along ``-a``), straight move between
-the retracted poses, approach (:func:`gearsight.jobs.verify_moves.setup_change`).
+the retracted poses, approach (:func:`gearsight.sight.setup_change.setup_change`).
 The planner checks the same moves with the same scene calls
 (:meth:`gearsight.sight.scene.Scene.clearance_ok`), so that the order it picks
 passes verify:
@@ -19,17 +19,18 @@ passes verify:
   head index and table angle, which verify checks as a change of setup and
   :func:`gearsight.planning.schedule.time_plan` times with that cost;
 * when neither keeps the clearance the move is **forbidden**
-  (:data:`FORBIDDEN_S`).
+  (:data:`~gearsight.planning.plan_model.FORBIDDEN_S`).
 
-Whatever the route, the DMIS program (``docs/dmis.md``) moves from scan to
-scan through its ``GOTO`` points, one clearance (the plan's
-``clearance_mm``, here the scene's retract distance) back along the beam:
-out of the last point's profile, straight to the next profile's ``GOTO``,
-into its first point (:func:`gearsight.sight.dmis_path.setup_segments`, the
-path ``gearsight verify`` checks). A move is also **forbidden** when one of
-those legs does not keep the clearance: splitting the setup does not change
-that path. The legs out of and into both ends are checked, so the result
-stays symmetric.
+The DMIS program (``docs/dmis.md``) drives each route as the planner timed
+it (:func:`gearsight.sight.dmis_path.setup_segments`, the path ``gearsight
+verify`` checks): a direct move as the next ``PTMEAS`` (back off by the
+retract distance from ``P_u``, straight to ``P_v``'s approach point, in),
+which the plan records as ``profile_moves = "direct"``; a retracted route,
+the boundary of the split setup, through the two ``GOTO`` points one
+clearance (the plan's ``clearance_mm``, here the scene's retract distance)
+back along the beam. Each route is taken only when those legs keep the
+clearance too. With the default distances (approach = retract) the legs of a
+move and of its reverse are the same set, so the result stays symmetric.
 
 The gear frame turns with the table, so at one table angle every move is a
 translation of a rigid probe; a move and its reverse sweep the same set, and a
@@ -42,14 +43,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gearsight.geometry.points import InspectionPoints
-from gearsight.planning.plan_model import Setup
+from gearsight.planning.plan_model import FORBIDDEN_S, Setup
+from gearsight.planning.setup_changes import SetupChanges
 from gearsight.planning.timing import MachineTimes, cmm_move_time
-from gearsight.sight.dmis_path import APPROACH_MM, RETRACT_MM, setup_segments
+from gearsight.sight.dmis_path import APPROACH_MM, BETWEEN, OUT, RETRACT_MM, setup_segments
 from gearsight.sight.head import IndexPositions
 from gearsight.sight.scene_parts import gear_frame_pose
 
-#: Cost (s) of a move that neither a direct nor a retracted route can make clear.
-FORBIDDEN_S = 1.0e6
 #: Routes of a move: straight between the poses, through the retracted poses, or neither clear.
 DIRECT, RETRACTED, FORBIDDEN = 0, 1, 2
 
@@ -89,6 +89,8 @@ class SetupMoves:
         self._cache: dict[tuple[int, float, int, int], tuple[float, int]] = {}
         #: Moves checked in the scene (count).
         self.checked = 0
+        #: The changes between setups, checked in the same scene.
+        self.changes = SetupChanges(scene, points, index, standoff)
 
     @property
     def retract_cost(self) -> float:
@@ -105,19 +107,22 @@ class SetupMoves:
             self.standoff,
         )
 
-    def _dmis_path_ok(self, ref_u, ref_v, a_g, o_g) -> NDArray[np.bool_]:
-        """Whether the DMIS path between scan ends u and v keeps the clearance, shape (k,).
+    def _dmis_path_ok(self, ref_u, ref_v, a_g, o_g, direct: bool) -> NDArray[np.bool_]:
+        """Whether the DMIS path from scan end u to scan end v keeps the clearance, shape (k,).
 
         The segments of two one-point profiles u, v
-        (:func:`gearsight.sight.dmis_path.setup_segments`): into and out of
-        each end and the straight move between their ``GOTO`` points.
+        (:func:`gearsight.sight.dmis_path.setup_segments`) between them:
+        with ``direct`` the program's straight move (back off, to the next
+        approach point, in); else out of u to its ``GOTO``, straight to v's
+        ``GOTO`` and in.
         """
         segs, owner = [], []
         for k in range(ref_u.shape[0]):
             got = setup_segments(
                 np.stack([ref_u[k], ref_v[k]]), a_g[k], [[0], [1]],
-                self.approach_mm, self.retract_mm, self.retract,
+                self.approach_mm, self.retract_mm, self.retract, [False, direct],
             )  # fmt: skip
+            got = [g for g in got if (g.profile == 1) != (g.leg == OUT) and g.leg != BETWEEN]
             segs.extend(got)
             owner.extend([k] * len(got))
         ok = np.ones(ref_u.shape[0], bool)
@@ -162,18 +167,18 @@ class SetupMoves:
             ref_v, _, _ = self._poses(s, v)
             sweep = ref_v - ref_u
             direct = self.scene.clearance_ok(ref_u, a_g, o_g, sweep=sweep)
+            direct &= self._dmis_path_ok(ref_u, ref_v, a_g, o_g, True)
             cost = np.asarray(cmm_move_time(np.linalg.norm(sweep, axis=1), self.times), float)
             route = np.where(direct, DIRECT, RETRACTED)
-            dmis = self._dmis_path_ok(ref_u, ref_v, a_g, o_g)
             b = np.nonzero(~direct)[0]
             if b.size:
                 back = ref_u[b] - self.retract * a_g[b]
                 ok = self.scene.clearance_ok(back, a_g[b], o_g[b], sweep=sweep[b])
                 ok &= self.scene.clearance_ok(ref_u[b], a_g[b], o_g[b], approach=self.retract)
                 ok &= self.scene.clearance_ok(ref_v[b], a_g[b], o_g[b], approach=self.retract)
+                ok &= self._dmis_path_ok(ref_u[b], ref_v[b], a_g[b], o_g[b], False)
                 cost[b] = np.where(ok, cost[b] + self.retract_cost, FORBIDDEN_S)
                 route[b] = np.where(ok, RETRACTED, FORBIDDEN)
-            cost[~dmis], route[~dmis] = FORBIDDEN_S, FORBIDDEN
             self.checked += len(todo)
             for k, c, r in zip(todo, cost, route, strict=True):
                 self._cache[keys[k]] = (float(c), int(r))

@@ -16,6 +16,9 @@ from gearsight.planning.margins import Margins
 
 #: Angles closer than this count as the same table position (rad).
 SAME_ANGLE = 1e-9
+#: Cost (s) of a CMM move, or a change of setup, that no route makes clear: the sequencer
+#: avoids it whenever an order without it exists (:mod:`gearsight.planning.moves`).
+FORBIDDEN_S = 1.0e6
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,18 @@ class Setup:
         Table angle at each point (rad); constant for a fixed setup.
     arc : tuple of float
         For a fixed setup, the common arc of its scans that holds the angle.
+    direct_moves : bool
+        For a fixed setup: the planner checked every move from one scan to
+        the next in the 3D scene clear (:mod:`gearsight.planning.moves`), so
+        the DMIS program moves straight from the last point of one profile
+        to the first of the next; False: through the two ``GOTO`` points one
+        clearance back along the beam (``docs/dmis.md``).
+    lift_mm : float
+        The route from the previous setup into this one: 0, as the program
+        makes a change (retracted to the ``GOTO``, index, table move,
+        straight move); or via a safe height this far above the ``GOTO``
+        points (mm), where the plain change does not clear
+        (:mod:`gearsight.planning.setup_changes`).
     """
 
     index: int
@@ -99,6 +114,8 @@ class Setup:
     points: NDArray[np.int64]
     point_omega: NDArray[np.float64]
     arc: tuple[float, float] = (math.nan, math.nan)
+    direct_moves: bool = False
+    lift_mm: float = 0.0
 
 
 @dataclass

@@ -13,11 +13,10 @@ Given the setups of a plan (the cover chose them), the time of the plan
 
 Both are travelling-salesman paths. :func:`sequence_setups` orders them: exact
 dynamic programming for setups of at most :data:`EXACT_SCANS` scans, else
-nearest neighbour and 2-opt with direction flips; and for the table, every
-one-direction sweep and every sweep that turns back once, of each head group,
-with the groups in every order when there are at most :data:`EXACT_GROUPS`
-of them. A new order is kept only when it is faster than the given one (head
-changes plus rotary time; the given order need not be grouped). With the 3D
+nearest neighbour and 2-opt with direction flips; the setups by
+:func:`~gearsight.planning.setup_order.order_setups` (head changes, rotary
+index time and the CMM moves between setups; a new order is kept only when
+it is faster than the given one, which need not be grouped). With the 3D
 scene of exact windows (:mod:`gearsight.planning.moves`) the scan-to-scan
 moves are checked for clearance as ``gearsight verify`` checks them; a move
 that is not clear costs its retracted route, and a setup whose best order
@@ -33,7 +32,7 @@ table order is forced.
 
 from __future__ import annotations
 
-import itertools
+import dataclasses
 import math
 
 import numpy as np
@@ -42,19 +41,16 @@ from scipy.optimize import linear_sum_assignment
 
 from gearsight.geometry.points import InspectionPoints
 from gearsight.planning.moves import FORBIDDEN, RETRACTED, SetupMoves
-from gearsight.planning.plan_model import SAME_ANGLE, Setup
-from gearsight.planning.schedule import _probe_positions, time_plan
+from gearsight.planning.plan_model import Setup
+from gearsight.planning.schedule import _gotos, _probe_positions, setup_transit_time, time_plan
+from gearsight.planning.setup_order import _rotary_cost, order_setups, rotary_bound, transit_bound
 from gearsight.planning.timing import MachineTimes, cmm_move_time, rotary_index_time
+from gearsight.planning.two_opt import two_opt
 from gearsight.sight.head import IndexPositions
 from gearsight.sight.probe import Probe
-from gearsight.sight.windows import TWO_PI
 
 #: Setups with at most this many scans are ordered exactly (Held-Karp).
 EXACT_SCANS = 8
-#: With at most this many head groups, every order of the groups is tried.
-EXACT_GROUPS = 5
-#: Groups of at most this many setups also try every sweep that turns back once.
-TURN_BACK_SETUPS = 40
 
 
 # ---------------------------------------------------------------------------
@@ -128,8 +124,12 @@ def _held_karp(t: NDArray, n: int) -> tuple[list[int], list[bool], float]:
     return order[::-1], flip[::-1], cost
 
 
-def _two_opt(order, flip, t) -> tuple[list[int], list[bool], float]:
-    """2-opt on an oriented path: reversing a stretch reverses and flips its scans."""
+def _two_opt_reference(order, flip, t) -> tuple[list[int], list[bool], float]:
+    """2-opt on an oriented path: reversing a stretch reverses and flips its scans.
+
+    The scalar reference, ``O(n^3)`` per pass; the planner uses
+    :func:`gearsight.planning.two_opt.two_opt`, which makes the same moves.
+    """
     order, flip = list(order), list(flip)
     cost = _path_cost(order, flip, t)
     improved = True
@@ -180,6 +180,7 @@ def order_scans(
     times: MachineTimes,
     moves: SetupMoves | None = None,
     reorder: bool = True,
+    clearance_mm: float = 0.0,
 ) -> tuple[Setup, float, float, float, list[int]]:
     """The scans of a fixed setup in the order and directions of the least CMM travel.
 
@@ -192,7 +193,12 @@ def order_scans(
     solved again until the best order holds only checked moves. As unchecked
     moves are never dearer than checked ones, the order found is the best
     over all orders with checked times, and the bounds stay bounds. With
-    ``reorder=False`` the given order is kept (its moves checked).
+    ``reorder=False`` the given order is kept (its moves checked). Without
+    ``moves`` the DMIS program goes through its two ``GOTO`` points at every
+    profile change (``docs/dmis.md``), so every move costs
+    ``2 cmm_move_time(clearance_mm)`` more; with ``moves`` the returned setup
+    has ``direct_moves`` set (the program moves straight where the planner
+    checked it clear, and the setup is split where it did not).
 
     Returns
     -------
@@ -209,6 +215,8 @@ def order_scans(
         where the move into scan k goes through the retracted route: the setup
         is to be split there (:func:`split_setup`).
     """
+    if moves is not None and not s.direct_moves:
+        s = dataclasses.replace(s, direct_moves=True)
     blocks = _scan_blocks(points, s)
     n = len(blocks)
     if n <= 1:
@@ -219,6 +227,8 @@ def order_scans(
     ends[0::2] = _probe_positions(points, firsts, s.table_angle, a, probe.standoff)
     ends[1::2] = _probe_positions(points, lasts, s.table_angle, a, probe.standoff)
     t = _end_times(ends, times)
+    if not s.direct_moves:  # out to the GOTO, GOTO to GOTO, in from the GOTO
+        t = t + 2.0 * float(cmm_move_time(clearance_mm, times))
     end_point = np.empty(2 * n, np.int64)
     end_point[0::2], end_point[1::2] = firsts, lasts
     route = np.zeros((2 * n, 2 * n), np.int64)
@@ -244,7 +254,7 @@ def order_scans(
             order, flip, cost = _held_karp(t, n)
             bound = cost
         else:
-            order, flip, cost = _two_opt(*base, t)
+            order, flip, cost = two_opt(*base, t)
             pair = t.reshape(n, 2, n, 2).min(axis=(1, 3))
             bound = min(_assignment_bound(pair), cost)
         if not check(_arcs(order, flip)):
@@ -265,6 +275,7 @@ def order_scans(
         points=pts,
         point_omega=np.full(pts.size, s.table_angle),
         arc=s.arc,
+        direct_moves=s.direct_moves,
     )
     return new, cost, base_cost, bound, breaks
 
@@ -295,131 +306,10 @@ def split_setup(points: InspectionPoints, s: Setup, breaks: list[int]) -> list[S
                 points=pts,
                 point_omega=np.full(pts.size, s.table_angle),
                 arc=s.arc,
+                direct_moves=s.direct_moves,
             )
         )
     return out
-
-
-# ---------------------------------------------------------------------------
-# setups and table angles
-
-
-def _entry_exit(s: Setup) -> tuple[float, float]:
-    if s.points.size:
-        return float(s.point_omega[0]) % TWO_PI, float(s.point_omega[-1]) % TWO_PI
-    return s.table_angle % TWO_PI, s.table_angle % TWO_PI
-
-
-def _moves(a: NDArray, b: NDArray, times: MachineTimes) -> NDArray:
-    """Rotary index times from angles a to angles b (0 where they are the same), any shape."""
-    d = np.asarray(b, float) - np.asarray(a, float)
-    same = np.abs((d + math.pi) % TWO_PI - math.pi) <= SAME_ANGLE
-    return np.where(same, 0.0, np.asarray(rotary_index_time(d, times), dtype=float))
-
-
-def _rotary_cost(seq: list[Setup], times: MachineTimes, start: float = 0.0) -> float:
-    if not seq:
-        return 0.0
-    ee = np.array([_entry_exit(s) for s in seq])
-    prev = np.concatenate([[start], ee[:-1, 1]])
-    return float(np.sum(_moves(prev, ee[:, 0], times)))
-
-
-def _group_orders(g: list[Setup]) -> list[list[int]]:
-    """Candidate visiting orders of one head group's setups: sweeps, and sweeps that turn once."""
-    m = len(g)
-    if m <= 1:
-        return [list(range(m))]
-    ang = np.array([_entry_exit(s)[0] for s in g])
-    srt = [int(k) for k in np.argsort(ang, kind="stable")]
-    out = []
-    for k in range(m):
-        ccw = srt[k:] + srt[:k]
-        out += [ccw, ccw[::-1]]
-        if m > TURN_BACK_SETUPS:
-            continue
-        for turn in range(1, m - 1):  # ccw for `turn` steps, then back cw past the start
-            out.append(ccw[: turn + 1] + ccw[turn + 1 :][::-1])
-            cw = ccw[::-1]
-            out.append(cw[: turn + 1] + cw[turn + 1 :][::-1])
-    return out
-
-
-def _chain_groups(groups: list[list[Setup]], times: MachineTimes) -> tuple[list[Setup], float]:
-    """The best chain of candidate orders, one per group in the given group order (DP).
-
-    State: which setup ends the groups so far. Each candidate order of the next
-    group costs the move from that end to its first setup plus its own moves.
-    Exact over the candidate orders of :func:`_group_orders`.
-    """
-    ends = {None: (0.0, [])}  # end setup id -> (cost, sequence)
-    exit_of = {None: 0.0}
-    for g in groups:
-        cands = [[g[k] for k in order] for order in _group_orders(g)]
-        internal = np.array([_rotary_cost(c[1:], times, _entry_exit(c[0])[1]) for c in cands])
-        first = np.array([_entry_exit(c[0])[0] for c in cands])
-        keys = list(ends)
-        prev_cost = np.array([ends[k][0] for k in keys])
-        prev_exit = np.array([exit_of[k] for k in keys])
-        total = prev_cost[:, None] + _moves(prev_exit[:, None], first[None, :], times)
-        best_prev = np.argmin(total, axis=0)
-        cost = total[best_prev, np.arange(len(cands))] + internal
-        new: dict = {}
-        for c_i, c in enumerate(cands):
-            end = id(c[-1])
-            if end not in new or cost[c_i] < new[end][0] - 1e-12:
-                new[end] = (float(cost[c_i]), ends[keys[best_prev[c_i]]][1] + c)
-                exit_of[end] = _entry_exit(c[-1])[1]
-        ends = new
-    cost, seq = min(ends.values(), key=lambda v: v[0])
-    return seq, cost
-
-
-def _head_and_rotary(seq: list[Setup], times: MachineTimes) -> float:
-    """Head-change plus rotary index time of an order of setups (s)."""
-    changes = sum(1 for k, s in enumerate(seq) if k == 0 or s.index != seq[k - 1].index)
-    return changes * times.head_index_s + _rotary_cost(seq, times)
-
-
-def order_setups(setups: list[Setup], times: MachineTimes) -> list[Setup]:
-    """Setups grouped by head index, in the group and table order of the least rotary time.
-
-    The given order is kept unless a faster one (head changes plus rotary
-    index time) is found.
-    """
-    groups: dict[int, list[Setup]] = {}
-    for s in setups:
-        groups.setdefault(s.index, []).append(s)
-    keys = list(groups)
-    perms = itertools.permutations(keys) if len(keys) <= EXACT_GROUPS else [tuple(keys)]
-    best, best_c = setups, _head_and_rotary(setups, times)
-    for perm in perms:
-        seq, _ = _chain_groups([groups[i] for i in perm], times)
-        c = _head_and_rotary(seq, times)
-        if c < best_c - 1e-9:
-            best, best_c = seq, c
-    return best
-
-
-def rotary_bound(setups: list[Setup], times: MachineTimes) -> float:
-    """Lower bound of the rotary index time over all orders of ``setups`` (s).
-
-    Assignment relaxation of the path from omega = 0 through every setup.
-    """
-    n = len(setups)
-    if n == 0:
-        return 0.0
-    ee = np.array([_entry_exit(s) for s in setups])
-    c = np.zeros((n + 1, n + 1))
-    c[0, 1:] = _moves(np.zeros(n), ee[:, 0], times)
-    c[1:, 1:] = _moves(ee[:, 1][:, None], ee[:, 0][None, :], times)
-    np.fill_diagonal(c, 1e18)
-    r, k = linear_sum_assignment(c)
-    return float(c[r, k].sum())
-
-
-# ---------------------------------------------------------------------------
-# the whole plan
 
 
 def sequence_setups(
@@ -430,6 +320,7 @@ def sequence_setups(
     times: MachineTimes,
     reorder: bool = True,
     moves: SetupMoves | None = None,
+    clearance_mm: float = 0.0,
 ) -> tuple[list[Setup], dict[str, float]]:
     """Order the scans of every fixed setup and the setups themselves.
 
@@ -452,7 +343,13 @@ def sequence_setups(
         moves routed through a retract: the setups split) and
         ``in_setup_moves_unclear`` (moves that neither route keeps clear: the
         plan fails verify there; moves along a profile count here too, as no
-        order avoids them).
+        order avoids them). ``setup_changes_checked`` counts the changes
+        between setups checked in the scene
+        (:class:`~gearsight.planning.setup_changes.SetupChanges`) and
+        ``setup_changes_unclear`` those of the returned order that no route
+        clears (no order of the setups avoided them; the plan fails verify
+        there); ``setup_changes_lifted`` counts the changes routed via a safe
+        height (the setup entered records ``lift_mm``).
     """
     out, trav, trav_lb = [], 0.0, 0.0
     breaks: dict[int, list[int]] = {}
@@ -460,7 +357,7 @@ def sequence_setups(
     for s in setups:
         if s.kind == "fixed":
             new, c, base, lb, cut = order_scans(
-                points, s, index.a[s.index], probe, times, moves, reorder
+                points, s, index.a[s.index], probe, times, moves, reorder, clearance_mm
             )
             s = new
             trav += c
@@ -470,20 +367,37 @@ def sequence_setups(
             if moves is not None:
                 n_unclear += _unclear_moves(points, s, moves)
         out.append(s)
+    changes = moves.changes if moves is not None else None
+
+    def transit(seq: list[Setup]) -> dict:  # each setup's first and last GOTO (Transit)
+        return {id(s): _gotos(points, s, index, probe, clearance_mm) for s in seq if s.points.size}
+
     if reorder:
-        out = order_setups(out, times)
+        out = order_setups(out, times, changes, transit(out))
     out = [part for s in out for part in split_setup(points, s, breaks.get(id(s), []))]
+    n_lifted = 0
+    if changes is not None:  # the route of each change: plain, or via a safe height
+        for k in range(1, len(out)):
+            lift = changes.route(out[k - 1], out[k])
+            if lift:
+                out[k] = dataclasses.replace(out[k], lift_mm=float(lift))
+                n_lifted += 1
     bounds: dict[str, float] = {
         "head_index_lower_bound_s": len({s.index for s in out}) * times.head_index_s,
         "scan_travel_s": trav,
         "scan_travel_lower_bound_s": trav_lb,
         "rotary_s": _rotary_cost(out, times),
         "rotary_lower_bound_s": rotary_bound(out, times),
+        "setup_transit_lower_bound_s": transit_bound(out, times, transit(out)),
     }
     if moves is not None:
         bounds["in_setup_moves_checked"] = moves.checked
         bounds["in_setup_moves_retracted"] = n_retracted
         bounds["in_setup_moves_unclear"] = n_unclear
+    if changes is not None:
+        bounds["setup_changes_checked"] = changes.checked
+        bounds["setup_changes_lifted"] = n_lifted
+        bounds["setup_changes_unclear"] = len(changes.unclear(out))
     return out, bounds
 
 
@@ -504,15 +418,24 @@ def sequencing_bound(totals: dict[str, float], bounds: dict[str, float]) -> dict
 
     The total less its travel (scan-to-scan, rotary index and head changes),
     plus the lower bounds of that travel: at least one head change per head
-    position used, and the assignment bounds; every other part of the time
+    position used, the assignment bounds, among them that of the CMM moves
+    from one setup's last ``GOTO`` to the next one's first (``setup_transit_s``
+    and ``setup_transit_lower_bound_s``, :func:`~gearsight.planning.setup_order.transit_bound`;
+    0 when not given); every other part of the time
     does not depend on the order (retracts: one per setup; sampling and
     profile scanning: fixed per scan).
     """
-    travel = bounds["scan_travel_s"] + bounds["rotary_s"] + totals["head_index"]
+    travel = (
+        bounds["scan_travel_s"]
+        + bounds["rotary_s"]
+        + totals["head_index"]
+        + bounds.get("setup_transit_s", 0.0)
+    )
     travel_lb = (
         bounds["scan_travel_lower_bound_s"]
         + bounds["rotary_lower_bound_s"]
         + bounds["head_index_lower_bound_s"]
+        + bounds.get("setup_transit_lower_bound_s", 0.0)
     )
     lb = totals["total"] - travel + travel_lb
     gap = (totals["total"] - lb) / totals["total"] if totals["total"] > 0 else 0.0
@@ -521,8 +444,9 @@ def sequencing_bound(totals: dict[str, float], bounds: dict[str, float]) -> dict
 
 def sequenced_time(setups, points, index, probe, times, clearance_mm, reorder=True, moves=None):
     """:func:`sequence_setups` then :func:`~gearsight.planning.schedule.time_plan`."""
-    seq, bounds = sequence_setups(setups, points, index, probe, times, reorder, moves)
+    seq, bounds = sequence_setups(setups, points, index, probe, times, reorder, moves, clearance_mm)
     totals, counts, when = time_plan(seq, points, index, probe, times, clearance_mm)
+    bounds["setup_transit_s"] = setup_transit_time(seq, points, index, probe, times, clearance_mm)
     return seq, totals, counts, when, {**bounds, **sequencing_bound(totals, bounds)}
 
 
