@@ -39,7 +39,42 @@ CURVES = {
 HEADS = {48: (30.0, 90.0), 192: (15.0, 105.0), 720: None, 2784: (3.75, 105.0)}
 
 
-def run_one(teeth, sections, ppp, n_index, exact=False, work_limit=None) -> dict:
+class RssSampler:
+    """The largest resident set size (MB) in each phase, sampled every 50 ms in a thread."""
+
+    def __init__(self):
+        import os
+        import threading
+
+        self._page = os.sysconf("SC_PAGE_SIZE")
+        self.peaks = {"points": 0.0}
+        self.name = "points"
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _rss(self) -> float:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * self._page / 2**20
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.05):
+            self.peaks[self.name] = max(self.peaks.get(self.name, 0.0), self._rss())
+
+    def phase(self, name: str) -> None:
+        self.peaks[self.name] = max(self.peaks[self.name], self._rss())
+        self.name = name
+        self.peaks.setdefault(name, 0.0)
+
+    def stop(self) -> dict:
+        self.phase("end")
+        self._stop.set()
+        self._thread.join()
+        self.peaks.pop("end")
+        return {k: round(v, 1) for k, v in self.peaks.items()}
+
+
+def run_one(teeth, sections, ppp, n_index, exact=False, work_limit=None, layout="rows") -> dict:
     """Plan one configuration in this process (the child side)."""
     import tomllib
 
@@ -53,6 +88,8 @@ def run_one(teeth, sections, ppp, n_index, exact=False, work_limit=None) -> dict
     from gearsight.planning.timing import MachineTimes
 
     t = {}
+    rss = RssSampler()
+    c0 = time.process_time()
     t0 = time.perf_counter()
     gf = parse_gear(tomllib.loads(GEAR.format(teeth=teeth)), "gear.toml")
     pts = inspection_points(
@@ -80,17 +117,23 @@ def run_one(teeth, sections, ppp, n_index, exact=False, work_limit=None) -> dict
         ).positions
     t1 = time.perf_counter()
     t["points_s"] = t1 - t0
+    t["points_cpu_s"] = time.process_time() - c0
+    rss.phase("windows")
     margins = Margins()
     w, _ = job_windows(
         gf.gear, pts, index, tighten_probe(probe, margins.angle), "exact" if exact else "planes"
     )
     t2 = time.perf_counter()
     t["windows_s"] = t2 - t1
+    t["windows_cpu_s"] = time.process_time() - c0 - t["points_cpu_s"]
+    rss.phase("plan")
     opts = PlanOptions(margins=margins, work_limit=work_limit)
     plan = make_plan(gf.gear, pts, index, probe, MachineTimes(), opts, windows=w)
     del w
     t3 = time.perf_counter()
     t["plan_s"] = t3 - t2
+    t["plan_cpu_s"] = time.process_time() - c0 - t["points_cpu_s"] - t["windows_cpu_s"]
+    rss.phase("write")
     with tempfile.TemporaryDirectory() as d:
         files = write_plan_files(
             Path(d),
@@ -104,9 +147,13 @@ def run_one(teeth, sections, ppp, n_index, exact=False, work_limit=None) -> dict
             MachineTimes(),
             "default",
             None,
+            layout=layout,
         )
         size = (Path(d) / "plan.json").stat().st_size
     t["write_s"] = time.perf_counter() - t3
+    t["write_cpu_s"] = time.process_time() - c0 - t["points_cpu_s"] - t["windows_cpu_s"]
+    t["write_cpu_s"] -= t["plan_cpu_s"]
+    t["rss_mb_by_phase"] = rss.stop()
     o = plan.optimality
     return {
         "config": [teeth, sections, ppp, n_index],
@@ -114,6 +161,8 @@ def run_one(teeth, sections, ppp, n_index, exact=False, work_limit=None) -> dict
         "scans": int(pts.scans.shape[0]),
         **t,
         "wall_s": time.perf_counter() - t0,
+        "cpu_s": time.process_time() - c0,
+        "layout": layout,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "plan_json_mb": size / 2**20,
         "status": o["status"],
@@ -121,14 +170,19 @@ def run_one(teeth, sections, ppp, n_index, exact=False, work_limit=None) -> dict
         "cover_objective_s": o["cover_objective_s"],
         "solver": o["solver"],
         "plan_sha256": files["plan.json"]["sha256"],
+        "csv_sha256": files["plan.csv"]["sha256"],
+        "lower_bound_s": o.get("lower_bound_s"),
+        "total_s": plan.totals["total"],
+        "total_lower_bound_s": o.get("total_lower_bound_s"),
+        "total_gap": o.get("total_gap"),
         "symmetric": "tooth_symmetry" in o,
     }
 
 
-def measure(config, exact=False, work_limit=None) -> dict:
+def measure(config, exact=False, work_limit=None, layout="rows") -> dict:
     """Run one configuration in a child process; return its record."""
     r = subprocess.run(
-        [sys.executable, __file__, "--one", json.dumps([*config, exact, work_limit])],
+        [sys.executable, __file__, "--one", json.dumps([*config, exact, work_limit, layout])],
         capture_output=True,
         text=True,
         check=False,
@@ -216,16 +270,17 @@ def plot(results, base, png, exact) -> None:
     print(f"Figure: {png}")
 
 
-def repeat(config, n, exact, work_limit) -> None:
+def repeat(config, n, exact, work_limit, layout="rows") -> None:
     """Run one configuration n times: wall, RSS, status, gap, plan digest."""
     print(f"Machine: {describe()}\n\n{HEADER}")
     digests = []
     first = None
     for _ in range(n):
-        r = measure(config, exact, work_limit)
+        r = measure(config, exact, work_limit, layout)
         first = first or r
         digests.append(r["plan_sha256"])
         print(row(r, first) + f" `{r['plan_sha256'][:12]}` {r['solver']}", flush=True)
+        print(json.dumps(r), flush=True)
     same = len(set(digests)) == 1
     print(f"\n{n} runs, plan.json digests {'all identical' if same else 'DIFFER'}")
     print(f"Machine at the end: {describe()}")
@@ -238,16 +293,17 @@ def main() -> None:
     ap.add_argument("--config", help="T,S,P,I: run this configuration only (with --repeat)")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--work-limit", type=float, default=None)
+    ap.add_argument("--layout", choices=("rows", "columns"), default="rows", help="plan layout")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.one:
-        *cfg, exact, wl = json.loads(a.one)
-        print(json.dumps(run_one(*cfg, exact=exact, work_limit=wl)))
+        *cfg, exact, wl, layout = json.loads(a.one)
+        print(json.dumps(run_one(*cfg, exact=exact, work_limit=wl, layout=layout)))
     elif a.config:
         cfg = tuple(int(x) for x in a.config.split(","))
         if len(cfg) != 4 or cfg[3] not in HEADS:
             ap.error(f"--config needs T,S,P,I with I in {sorted(HEADS)}")
-        repeat(cfg, a.repeat, a.exact, a.work_limit)
+        repeat(cfg, a.repeat, a.exact, a.work_limit, a.layout)
     else:
         curves(a.exact, a.png)
 

@@ -51,38 +51,65 @@ def setup():
     return gear, probe, index, pts
 
 
-def cli_plans(repeat: int = 2) -> None:
-    """The default three-tooth plan end to end, planes against exact, best of ``repeat``."""
+def cli_plans(repeat: int = 2, base: str | None = None) -> None:
+    """The default three-tooth plan end to end, planes against exact, best of ``repeat``.
+
+    Each run is a new process, as a user runs it; CPU is the child's user + system
+    time. With ``base`` (a git revision), the exact plan is also run on that
+    revision's ``src`` (extracted with ``git archive`` into a temporary folder),
+    alternating with the current one, and the two plan files are compared byte
+    for byte: the before/after of a speed change, measured at the same load.
+    """
     import os
+    import resource
     import subprocess
     import sys
     import tempfile
 
     gear = str(ROOT / "examples" / "smith-zheng-table1.toml")
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
-    import resource
+    print(f"machine: {describe()}")
 
     def children_cpu() -> float:
         r = resource.getrusage(resource.RUSAGE_CHILDREN)
         return r.ru_utime + r.ru_stime
 
-    best, cpu = {}, {}
+    best, cpu, files = {}, {}, {}
     with tempfile.TemporaryDirectory() as d:
+        srcs = {"planes": ROOT / "src", "exact": ROOT / "src"}
+        if base is not None:
+            old = Path(d) / "base"
+            old.mkdir()
+            tar = subprocess.run(
+                ["git", "-C", str(ROOT), "archive", base, "src"], check=True, capture_output=True
+            ).stdout
+            subprocess.run(["tar", "-x", "-C", str(old)], input=tar, check=True)
+            srcs[f"exact at {base}"] = old / "src"
         for _ in range(repeat):
-            for vis in ("planes", "exact"):
-                out = str(Path(d) / f"{vis}.json")
+            for name, src in srcs.items():
+                vis = "planes" if name == "planes" else "exact"
+                out = str(Path(d) / f"{name}.json")
                 cmd = [sys.executable, "-m", "gearsight.cli", "plan", gear, "-o", out]
                 cmd += ["--visibility", vis]
+                env = dict(os.environ, PYTHONPATH=str(src))
                 t, c = time.perf_counter(), children_cpu()
                 subprocess.run(cmd, check=True, env=env, capture_output=True)
-                best[vis] = min(best.get(vis, math.inf), time.perf_counter() - t)
-                cpu[vis] = min(cpu.get(vis, math.inf), children_cpu() - c)
+                best[name] = min(best.get(name, math.inf), time.perf_counter() - t)
+                cpu[name] = min(cpu.get(name, math.inf), children_cpu() - c)
+                files[name] = Path(out).read_bytes()
     print(
         f"default three-tooth plan, end to end (best of {repeat}): planes {best['planes']:.2f} s "
         f"wall, {cpu['planes']:.2f} s CPU; exact 3D {best['exact']:.2f} s wall, "
         f"{cpu['exact']:.2f} s CPU = {best['exact'] / best['planes']:.2f} x planes wall, "
         f"{cpu['exact'] / cpu['planes']:.2f} x CPU (target: exact <= 2 s)"
     )
+    if base is not None:
+        k = f"exact at {base}"
+        print(
+            f"the same exact plan at {base}: {best[k]:.2f} s wall, {cpu[k]:.2f} s CPU; now / then "
+            f"{best['exact'] / best[k]:.2f} wall, {cpu['exact'] / cpu[k]:.2f} CPU; plan files "
+            f"byte-identical: {files['exact'] == files[k]}"
+        )
+    print(f"load average after the CLI plans: {describe().rsplit(' ', 1)[-1]}")
 
 
 def reference_baseline(ctx: dict) -> None:
@@ -444,9 +471,17 @@ def main() -> None:
     ap.add_argument("--calibrate", action="store_true")
     ap.add_argument("--step", action="store_true")
     ap.add_argument("--no-cli", action="store_true", help="skip the three-tooth CLI plans")
+    ap.add_argument(
+        "--base", metavar="REV", help="also run the CLI exact plan at this git revision"
+    )
+    ap.add_argument(
+        "--cli-only", action="store_true", help="only the three-tooth CLI plans, then stop"
+    )
     args = ap.parse_args()
     if not args.no_cli:
-        cli_plans()
+        cli_plans(base=args.base)
+    if args.cli_only:
+        return
     ctx = benchmark()
     reference_baseline(ctx)
     if args.accuracy:

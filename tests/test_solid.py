@@ -267,3 +267,30 @@ def test_sector_mesh_is_the_whole_mesh_in_pieces(table1, solid):
     ang = (ang + math.pi) % (2 * math.pi) - math.pi
     r = np.hypot(tri[..., 0], tri[..., 1])
     assert np.all((r < 1e-9) | ((ang >= -3 * p - 1e-6) & (ang <= 3 * p + 1e-6)))
+
+
+def _distance_all_pieces(outline, r, d):
+    """Every piece for every point and all three mirror images: the reference of the fast path."""
+    half = math.pi / outline.gear.teeth
+    da = np.abs(d)
+    out = outline._distance_left_reference(r * np.cos(da), r * np.sin(da))
+    for img in (-da, 2.0 * half - da):
+        out = np.minimum(out, outline._distance_left_reference(r * np.cos(img), r * np.sin(img)))
+    return out
+
+
+@settings(max_examples=8, deadline=None)
+@given(iso_gears())
+def test_fast_outline_distance_equals_every_piece_evaluated(g):
+    """The pruned distance (arcs only near their circle, images only near the mirror) is the
+    full evaluation to rounding, on random gears, sharp and filleted roots, flat and 2-D input."""
+    rng = np.random.default_rng(g.teeth)
+    n = 4000
+    r = rng.uniform(0.7 * g.root_radius, 1.2 * g.tip_radius, n)
+    d = rng.uniform(-math.pi / g.teeth, math.pi / g.teeth, n)
+    for factor in (0.0, 0.38, 1.0):
+        o = ToothOutline.from_gear(g, factor)
+        ref = _distance_all_pieces(o, r, d)
+        assert np.max(np.abs(o.distance_2d(r, d) - ref)) <= 1e-12 * g.tip_radius
+        grid = o.distance_2d(r.reshape(40, 100), d.reshape(40, 100))
+        assert np.max(np.abs(grid.ravel() - ref)) <= 1e-12 * g.tip_radius

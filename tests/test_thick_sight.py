@@ -212,3 +212,47 @@ def test_exact_windows_with_tubes_hold_only_poses_whose_tubes_are_proven(table1,
     )
     beam, lens = thick_line_of_sight(scene, s.position, s.normal, ref, o_g, ThickSight())
     assert beam.all() and lens.all()
+
+
+def test_rays_left_out_of_the_environment_search_pass_it(world, monkeypatch):
+    """``_env_sure`` only leaves out rays the branch and bound would pass: the verdicts with
+    and without it are the same, on rays that pass near and far from the fixture."""
+    from gearsight.sight import thick_sight
+
+    gear, outline, cyls, pts = world
+    rng = np.random.default_rng(5)
+    q, e, n = _rays(pts, rng, 400)
+    e = q + (e - q) * rng.uniform(0.5, 3.0, (q.shape[0], 1))  # some reach the table
+    for cap, cone, lam in ((0.2, 0.0, 0.0), (0.0, 2.0, 0.0), (0.0, 2.0, 1.5)):
+        length = np.linalg.norm(e - q, axis=1)
+        lip = length + cone + lam + 1.0
+        sure = thick_sight._env_sure(cyls, q, e - q, cap + cone + lam, lip, length, 1e-4)
+        assert 0 < sure.sum() < sure.size
+        got = tubes_clear(outline, cyls, q, e, n, cap, cone, lam)
+        monkeypatch.setattr(thick_sight, "_env_sure", lambda c, o, *a: np.zeros(len(o), bool))
+        full = tubes_clear(outline, cyls, q, e, n, cap, cone, lam)
+        monkeypatch.undo()
+        assert np.array_equal(got, full)
+        assert 0 < full.sum() < full.size
+
+
+def test_certified_refinement_with_tubes_agrees_with_the_reference(table1, probe):
+    """With the tubes on, the default refinement (which leaves the clearance or the tubes out
+    of a bracket's bisection where a certificate proves them) gives the reference's arcs."""
+    from gearsight.sight.head import index_positions_from_angles
+    from gearsight.sight.scene import Scene
+    from gearsight.sight.visibility import exact_windows
+
+    pts = inspection_points(table1, PointSpec(teeth=(1,), sections=2, points_per_profile=5))
+    A, B = np.meshgrid(np.radians([30.0, 97.5]), np.radians(np.arange(0, 360, 90.0)))
+    index = index_positions_from_angles(A.T.ravel(), B.T.ravel())
+    scene = Scene(table1, probe, load_scene())
+    ref = exact_windows(table1, pts, index, probe, scene, method="reference", thick=ThickSight())
+    new = exact_windows(table1, pts, index, probe, scene, thick=ThickSight())
+    a, b = ref.windows.base, new.windows.base
+    assert a.start.size > 10 and np.array_equal(a.offsets, b.offsets)
+    assert np.max(np.abs(a.start - b.start)) <= 1e-6
+    assert np.max(np.abs(a.end - b.end)) <= 1e-6
+    s = new.stats
+    assert s["boundaries"] == ref.stats["boundaries"] > 10  # tube and clearance changes
+    assert 0 < s["bisected_tubes_certified"] < s["boundaries"]

@@ -72,3 +72,41 @@ def test_an_all_teeth_plan_that_hits_its_work_limit_is_identical_over_runs(table
     assert t["counting_bound_s"] > o["dual_bound_s"]  # here the symmetry proves more than CP-SAT
     assert 0.0 < bound < o["cover_objective_s"]
     assert o["gap"] == pytest.approx(1 - bound / o["cover_objective_s"], abs=1e-8)
+
+
+def test_plan_files_of_a_job_that_hits_its_work_limit_are_byte_identical(tmp_path, table1, probe):
+    """Whole plan files (windows, cover at its limit, sequencing, both layouts), run three times."""
+    import time
+
+    from gearsight.geometry.points import PointSpec, inspection_points
+    from gearsight.io.files import load_head, load_machine
+    from gearsight.io.plan_stream import write_plan_files
+    from gearsight.planning.margins import Margins, tighten_probe
+    from gearsight.planning.plan import PlanOptions, make_plan
+    from gearsight.sight.windows import compute_windows
+
+    index = load_head("ph10").head.positions(0.0)
+    pts = inspection_points(table1, PointSpec(teeth="all", sections=8, points_per_profile=4))
+    margins = Margins()
+    times, mname = load_machine("default")
+    opts = PlanOptions(work_limit=1e-4, margins=margins)
+    digests = []
+    for k in range(3):
+        t0 = time.process_time()
+        w = compute_windows(table1, pts, index, tighten_probe(probe, margins.angle))
+        p = make_plan(table1, pts, index, probe, times, options=opts, windows=w)
+        o = p.optimality
+        assert o["status"] == "work_limit"  # the limit was hit, every run
+        assert 0.0 < o["lower_bound_s"] < o["cover_objective_s"]  # bound and gap recorded
+        assert 0.0 < o["gap"] < 1.0 and 0.0 <= o["total_gap"] < 1.0
+        for layout in ("rows", "columns"):
+            d = tmp_path / f"{k}-{layout}"
+            d.mkdir()
+            f = write_plan_files(
+                d, p, table1, "t1.toml", pts, index, "ph10", probe, times, mname, layout=layout
+            )
+            digests.append((layout, f["plan.json"]["sha256"], f["plan.csv"]["sha256"]))
+        assert time.process_time() - t0 < 20.0
+    assert len(set(digests)) == 2  # one digest per layout, the same over the three runs
+    rows = (tmp_path / "0-rows" / "plan.json").read_bytes()
+    assert all((tmp_path / f"{k}-rows" / "plan.json").read_bytes() == rows for k in (1, 2))

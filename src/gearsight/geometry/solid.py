@@ -55,6 +55,11 @@ TWO_PI = 2.0 * math.pi
 DEFAULT_FILLET_FACTOR = 0.38
 
 
+def _norm(x: NDArray, y: NDArray) -> NDArray[np.float64]:
+    """``sqrt(x^2 + y^2)`` (mm): ``np.hypot`` to an ulp, several times faster."""
+    return np.sqrt(x * x + y * y)
+
+
 # ---------------------------------------------------------------------------
 # the transverse outline of one tooth
 
@@ -159,10 +164,13 @@ class ToothOutline:
             ``[-pi/N, pi/N)`` (rad).
         z : ndarray, shape (...)
         """
-        g = self.gear
         p = np.asarray(points, dtype=float)
-        x, y, z = p[..., 0], p[..., 1], p[..., 2]
-        r = np.hypot(x, y)
+        return self._polar(p[..., 0], p[..., 1], p[..., 2])
+
+    def _polar(self, x: NDArray, y: NDArray, z: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """:meth:`local_polar` of points given by their coordinates (mm)."""
+        g = self.gear
+        r = np.sqrt(x * x + y * y)
         theta = np.arctan2(y, x) - g.twist_rate * z
         half = math.pi / g.teeth
         delta = (theta + half + half) % g.pitch_angle - half  # tooth 1 centre at -pi/N
@@ -184,11 +192,93 @@ class ToothOutline:
         return (z >= 0) & (z <= g.face_width) & (r <= g.tip_radius) & inside_t
 
     # -- exact 2D distance to the outline -------------------------------------
-    def _distance_left(self, qx: NDArray, qy: NDArray) -> NDArray[np.float64]:
+    def _distance_left(
+        self, qx: NDArray, qy: NDArray, rq: NDArray | None = None, dq: NDArray | None = None
+    ) -> NDArray[np.float64]:
         """Unsigned distance from local points to the left half outline (delta >= 0).
 
-        Local Cartesian coordinates: x along the tooth centre line.
+        Local Cartesian coordinates: x along the tooth centre line; ``rq`` and
+        ``dq``, when given, are the same points' radius and polar angle (they
+        save recomputing them).
+
+        The least distance to the pieces of :meth:`_distance_left_reference`,
+        with the same floating-point value: the involute (closed-form foot
+        point), its two ends and the radial segment first; then each circular
+        arc (tip, fillet, root) only where the distance to its whole circle,
+        which no point of the arc undercuts, is not more than ``1e-9`` mm above
+        the least distance so far (the circle's distance is the arc's own value
+        where the foot point lies on the arc, and an end's distance exceeds it
+        by far more than rounding elsewhere, so a skipped arc could not have
+        lowered the minimum). The arcs about the axis reuse the point's polar
+        coordinates. Distances are ``sqrt(x^2 + y^2)``, not ``hypot`` (the two
+        differ by an ulp; ``hypot`` is several times slower), so the value
+        agrees with the reference to rounding (tested to 1e-12 mm).
         """
+        g = self.gear
+        r_o, r_r, r_b = g.tip_radius, g.root_radius, g.base_radius
+        half = math.pi / g.teeth
+        shape = np.shape(qx)
+        qx = np.ravel(np.asarray(qx, dtype=float))
+        qy = np.ravel(np.asarray(qy, dtype=float))
+        rq = np.sqrt(qx * qx + qy * qy) if rq is None else np.ravel(rq)
+        dq = np.arctan2(qy, qx) if dq is None else np.ravel(dq)
+        # involute, beta in [start_roll, tip_roll]
+        b0, b1 = self.start_roll, g.tip_roll
+        with np.errstate(invalid="ignore"):
+            bq = np.sqrt(np.maximum((rq / r_b) ** 2 - 1.0, 0.0))
+        d = np.full(qx.shape, np.inf)
+        for sgn in (1.0, -1.0):
+            bstar = g.beta_o - dq + sgn * np.arctan(bq)
+            ok = (rq >= r_b) & (bstar >= b0) & (bstar <= b1)
+            cand = r_b * np.abs(bq - sgn * bstar)
+            d = np.where(ok, np.minimum(d, cand), d)
+        for b in (b0, b1):
+            rp = r_b * math.sqrt(1.0 + b * b)
+            dp = g.beta_o - (b - math.atan(b))
+            d = np.minimum(d, _norm(qx - rp * math.cos(dp), qy - rp * math.sin(dp)))
+        ux, uy = math.cos(g.beta_o), math.sin(g.beta_o)
+        if self.radial:
+            ax, ay = self.fillet_top_radius * ux, self.fillet_top_radius * uy
+            vx, vy = r_b * ux - ax, r_b * uy - ay
+            length2 = vx * vx + vy * vy
+            if length2 == 0.0:  # the fillet ends on the base circle: a point, not a segment
+                seg = _norm(qx - ax, qy - ay)
+            else:
+                t = np.clip(((qx - ax) * vx + (qy - ay) * vy) / length2, 0.0, 1.0)
+                seg = _norm(qx - ax - t * vx, qy - ay - t * vy)
+            d = np.minimum(d, seg)
+
+        def arc(cx, cy, radius, a0, a1, ang=None, dist_c=None):
+            """Lower the least distance ``d`` by an arc's where its circle comes near."""
+            if dist_c is None:
+                dist_c = _norm(qx - cx, qy - cy)
+            dist = np.abs(dist_c - radius)
+            sel = np.nonzero(dist <= d + 1e-9)[0]
+            if sel.size == 0:
+                return
+            x_, y_ = qx[sel], qy[sel]
+            a = np.arctan2(y_ - cy, x_ - cx) if ang is None else ang[sel]
+            span = (a1 - a0) % TWO_PI
+            inside = ((a - a0) % TWO_PI) <= span
+            e0 = _norm(x_ - cx - radius * math.cos(a0), y_ - cy - radius * math.sin(a0))
+            e1 = _norm(x_ - cx - radius * math.cos(a1), y_ - cy - radius * math.sin(a1))
+            d[sel] = np.minimum(d[sel], np.where(inside, dist[sel], np.minimum(e0, e1)))
+
+        arc(0.0, 0.0, r_o, 0.0, g.tip_half_thickness_angle, dq, rq)
+        if self.radial and self.fillet_radius > 0:
+            r_c, d_c = self.fillet_centre
+            arc(
+                r_c * math.cos(d_c),
+                r_c * math.sin(d_c),
+                self.fillet_radius,
+                d_c + math.pi,
+                g.beta_o + 1.5 * math.pi,
+            )
+        arc(0.0, 0.0, r_r, self.root_angle, half, dq, rq)
+        return d.reshape(shape)
+
+    def _distance_left_reference(self, qx: NDArray, qy: NDArray) -> NDArray[np.float64]:
+        """:meth:`_distance_left` evaluated on every piece for every point (the test reference)."""
         g = self.gear
         r_o, r_r, r_b = g.tip_radius, g.root_radius, g.base_radius
         half = math.pi / g.teeth
@@ -268,22 +358,26 @@ class ToothOutline:
         r = np.asarray(r, dtype=float)
         da = np.abs(np.asarray(delta, dtype=float))
         r, da = np.broadcast_arrays(r, da)
+        shape = r.shape
+        r, da = r.ravel(), da.ravel()
         half = math.pi / self.gear.teeth
-        out = self._distance_left(r * np.cos(da), r * np.sin(da))
+        qx, qy = r * np.cos(da), r * np.sin(da)
+        out = self._distance_left(qx, qy, r, da)
         # the mirror images matter only for points closer to the mirror line than
         # to the half outline: the line is r sin(offset) away
-        for img, gap in ((-da, da), (2.0 * half - da, half - da)):
-            near = np.nonzero(r * np.sin(gap) < out)[0] if out.ndim else None
-            if near is None:
-                out = np.minimum(out, self._distance_left(r * np.cos(img), r * np.sin(img)))
-            elif near.size:
-                rr, ii = r.ravel()[near], img.ravel()[near]
-                flat = out.ravel()
-                flat[near] = np.minimum(
-                    flat[near], self._distance_left(rr * np.cos(ii), rr * np.sin(ii))
-                )
-                out = flat.reshape(out.shape)
-        return out
+        near = np.nonzero(qy < out)[0]  # about the tooth centre: (qx, -qy)
+        if near.size:
+            out[near] = np.minimum(
+                out[near], self._distance_left(qx[near], -qy[near], r[near], -da[near])
+            )
+        gap = half - da  # about the middle of the tooth space
+        near = np.nonzero(r * np.sin(gap) < out)[0]
+        if near.size:
+            rr, ii = r[near], 2.0 * half - da[near]
+            out[near] = np.minimum(
+                out[near], self._distance_left(rr * np.cos(ii), rr * np.sin(ii), rr, ii)
+            )
+        return out.reshape(shape)
 
     def signed_distance_2d(self, points: ArrayLike) -> NDArray[np.float64]:
         """Signed transverse distance to the outline in the point's own section (mm).
@@ -294,6 +388,10 @@ class ToothOutline:
         outline turned rigidly).
         """
         r, delta, _ = self.local_polar(points)
+        return self._signed(r, delta)
+
+    def _signed(self, r: NDArray, delta: NDArray) -> NDArray[np.float64]:
+        """:meth:`signed_distance_2d` from the untwisted polar coordinates."""
         d = self.distance_2d(r, delta)
         w = self.half_width(r)
         with np.errstate(invalid="ignore"):
@@ -320,6 +418,11 @@ class ToothOutline:
         p = np.asarray(points, dtype=float)
         z = p[..., 2]
         return np.maximum(self.signed_distance_2d(p), np.maximum(-z, z - self.gear.face_width))
+
+    def margin_xyz(self, x: NDArray, y: NDArray, z: NDArray) -> NDArray[np.float64]:
+        """:meth:`margin` of points given by their coordinates, shape (k,) each (mm)."""
+        r, delta, _ = self._polar(x, y, z)
+        return np.maximum(self._signed(r, delta), np.maximum(-z, z - self.gear.face_width))
 
     # -- sampling for the mesh --------------------------------------------------
     def sample(

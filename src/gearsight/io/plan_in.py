@@ -9,12 +9,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from gearsight.errors import InputError
+from gearsight.io.plan_columns import expand
 from gearsight.io.plan_out import PLAN_SCHEMA_VERSION
 from gearsight.io.schema import MAX_COORD_MM
 
 if TYPE_CHECKING:
     from gearsight.sight.probe import Probe
 
+#: How the DMIS program moves from one profile to the next within a fixed setup
+#: (``docs/dmis.md``): straight, or through two ``GOTO`` points (the default of a plan without it).
+PROFILE_MOVES = ("direct", "clearance")
 _SETUP_KEYS = ("setup", "kind", "head", "table_angle", "scans", "measurements")
 _HEAD_KEYS = ("index", "A_deg", "B_deg", "a", "o")
 _MEAS_KEYS = (
@@ -90,7 +94,11 @@ def _ref(m: dict, fm: str, teeth: int | None, n_points: int) -> None:
 
 
 def parse_plan(doc: Any, path: str = "<plan>") -> dict[str, Any]:
-    """Validate a parsed plan document against the plan schema; return it unchanged.
+    """Validate a parsed plan document against the plan schema; return it.
+
+    A document in the columnar layout (``docs/formats.md``) is first expanded
+    to the row layout in place (:func:`gearsight.io.plan_columns.expand`), so
+    every reader sees rows.
 
     Every command that reads a plan file (``verify``, ``simulate``, ``report``,
     ``export``) calls this first, so no writer meets a malformed value. It
@@ -107,6 +115,7 @@ def parse_plan(doc: Any, path: str = "<plan>") -> dict[str, Any]:
     """
     if not isinstance(doc, dict):
         raise InputError("plan", f"{path} does not hold a JSON object")
+    expand(doc)  # the columnar layout (gearsight.io.plan_columns) read as rows
     if doc.get("kind") != "gearsight.plan":
         raise InputError("kind", f"{path} is not a gearsight plan (kind {doc.get('kind')!r})")
     if doc.get("schema_version") != PLAN_SCHEMA_VERSION:
@@ -165,6 +174,14 @@ def parse_plan(doc: Any, path: str = "<plan>") -> dict[str, Any]:
         _vec3(h["a"], f"{f}.head.a", limit=2.0)
         _vec3(h["o"], f"{f}.head.o", limit=MAX_COORD_MM)
         _num(s["table_angle"], f"{f}.table_angle", limit=MAX_ANGLE_RAD)
+        if "lift_mm" in s:
+            _num(s["lift_mm"], f"{f}.lift_mm", limit=MAX_COORD_MM)
+            if s["lift_mm"] < 0:
+                raise InputError(f"{f}.lift_mm", f"must be 0 or more, got {s['lift_mm']!r}")
+        if "profile_moves" in s and s["profile_moves"] not in PROFILE_MOVES:
+            raise InputError(
+                f"{f}.profile_moves", f"must be 'direct' or 'clearance', got {s['profile_moves']!r}"
+            )
         for j, sc in enumerate(_list(s["scans"], f"{f}.scans")):
             fs = f"{f}.scans[{j}]"
             _object(sc, fs)

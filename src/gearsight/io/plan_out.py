@@ -105,6 +105,10 @@ def plan_document(
         }
         if s.kind == "fixed" and np.isfinite(s.arc[0]):
             entry["common_arc"] = [_r(s.arc[0]), _r(s.arc[0] + s.arc[1])]
+        if s.kind == "fixed":
+            entry["profile_moves"] = "direct" if s.direct_moves else "clearance"
+        if s.lift_mm > 0:
+            entry["lift_mm"] = _r(s.lift_mm)
         setups.append(entry)
     unreachable = [
         {
@@ -329,7 +333,12 @@ def measurements_csv(doc: dict[str, Any]) -> str:
     return csv_text(MEASUREMENT_COLUMNS, _measurement_rows(doc))
 
 
-def write_plan(doc: dict[str, Any], path: str | Path, csv_path: str | Path | None = None) -> None:
+def write_plan(
+    doc: dict[str, Any],
+    path: str | Path,
+    csv_path: str | Path | None = None,
+    layout: str = "rows",
+) -> None:
     """Write a plan document as JSON, and its measurements as CSV beside it, each atomically.
 
     Parameters
@@ -341,9 +350,15 @@ def write_plan(doc: dict[str, Any], path: str | Path, csv_path: str | Path | Non
     csv_path : str or Path, optional
         The measurements CSV (:func:`measurements_csv`); default: ``path``
         with the suffix ``.csv``.
+    layout : {"rows", "columns"}
+        The measurements as one object each (default) or as columns
+        (:mod:`gearsight.io.plan_columns`); the CSV is the same.
     """
     from gearsight.io.output import atomic_write, to_json
+    from gearsight.io.plan_columns import COLUMNS, LAYOUTS, compact, compact_json
 
-    atomic_write(path, to_json(doc))
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+    atomic_write(path, compact_json(compact(doc)) if layout == COLUMNS else to_json(doc))
     csv_file = Path(path).with_suffix(".csv") if csv_path is None else csv_path
     atomic_write(csv_file, measurements_csv_chunks(doc))  # streamed: rows never held whole

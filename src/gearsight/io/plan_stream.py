@@ -39,6 +39,7 @@ def write_plan_files(
     comparison: dict | None = None,
     chunk: int = WRITE_CHUNK,
     extra: dict[str, Any] | None = None,
+    layout: str = "rows",
 ) -> dict[str, dict[str, Any]]:
     """Write ``plan.json`` and ``plan.csv`` into a folder, a piece at a time.
 
@@ -56,7 +57,19 @@ def write_plan_files(
         ``{"plan.json": {"bytes", "sha256"}, "plan.csv": {...}}``.
     """
     from gearsight.io.output import to_json
+    from gearsight.io.plan_columns import CHUNK as COLUMN_CHUNK
+    from gearsight.io.plan_columns import (
+        COLUMNS,
+        LAYOUTS,
+        columns_chunks,
+        csv_rows,
+        setup_arrays,
+        setup_strings,
+    )
     from gearsight.io.plan_out import measurements_csv, plan_document
+
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
 
     folder = Path(folder)
 
@@ -90,6 +103,35 @@ def write_plan_files(
         for k, s in enumerate(plan.setups):
             put(fj, "plan.json", ("," if k else "") + "\n  ")
             n = int(s.points.size)
+            if layout == COLUMNS:
+                empty = dataclasses.replace(s, points=s.points[:0], point_omega=s.point_omega[:0])
+                entry = document([empty], unreachable=[])["setups"][0]
+                entry["setup"] = k
+                e_head, tail_e = _dumps(entry).split('\n "measurements": []')
+                put(fj, "plan.json", _indent(e_head, 2) + '\n   "measurements": ')
+                if n:
+                    arrays = setup_arrays(plan, s, points, index, probe)
+                    # each float formatted once when the setup's tokens fit a bound
+                    whole = setup_strings(arrays, 0, n) if n <= COLUMN_CHUNK else None
+                    for piece in columns_chunks(arrays, 3, whole):
+                        put(fj, "plan.json", piece)
+                    for lo in range(0, n, chunk):
+                        hi = min(lo + chunk, n)
+                        part = (
+                            setup_strings(arrays, lo, hi)
+                            if whole is None
+                            else {
+                                key: v
+                                if key == "probe_direction"
+                                else v[lo * (len(v) // n) : hi * (len(v) // n)]
+                                for key, v in whole.items()
+                            }
+                        )
+                        put(fc, "plan.csv", csv_rows(entry, part))
+                else:
+                    put(fj, "plan.json", "[]")
+                put(fj, "plan.json", _indent(tail_e, 2))
+                continue
             tail_e = ""
             for lo in range(0, max(n, 1), chunk):
                 piece = dataclasses.replace(

@@ -147,14 +147,17 @@ def _dominated(a: sp.csr_array, cost: NDArray, superset_wins: bool) -> NDArray[n
 
 
 def _csr(dense: NDArray[np.bool_]) -> sp.csr_array:
-    """A boolean matrix as sparse int32 rows, converted a block of rows at a time."""
+    """A boolean matrix as sparse int8 rows (1 where set), converted a block of rows at a time.
+
+    Only the pattern is used (5 bytes a non-zero with int32 indices).
+    """
     step = max(1, CHUNK_ENTRIES // max(1, dense.shape[1]))
     blocks = [
-        sp.csr_array(dense[lo : lo + step]).astype(np.int32)
+        sp.csr_array(dense[lo : lo + step]).astype(np.int8)
         for lo in range(0, dense.shape[0], step)
     ]
     if not blocks:
-        return sp.csr_array(dense.shape, dtype=np.int32)
+        return sp.csr_array(dense.shape, dtype=np.int8)
     return sp.vstack(blocks, format="csr") if len(blocks) > 1 else blocks[0]
 
 
@@ -171,7 +174,7 @@ def _reduce_cover(
 
     Parameters
     ----------
-    cover : ndarray of bool, shape (m, n)
+    cover : ndarray of bool, or scipy.sparse.csr_array (:func:`_csr`), shape (m, n)
     cost : ndarray, shape (m,)
     group : ndarray of int, shape (m,)
 
@@ -180,9 +183,9 @@ def _reduce_cover(
     setups, items : ndarray of int
         Indices of the rows and columns kept, ascending.
     """
-    a = _csr(cover)
+    a = cover if sp.issparse(cover) else _csr(cover)
     setups = np.flatnonzero(np.diff(a.indptr) > 0)
-    items = np.flatnonzero(cover.any(axis=0))
+    items = np.flatnonzero(np.bincount(a.indices, minlength=a.shape[1]) > 0)
     while True:
         changed = False
         sub = a[setups][:, items]
@@ -195,12 +198,14 @@ def _reduce_cover(
         if not keep.all():
             setups, sub = setups[keep], sub[keep]
             changed = True
+        live = np.ones(items.size)  # the columns of sub still kept
         if items.size > 1:
             implied = _dominated(sub.T.tocsr(), np.zeros(items.size), False)
             if implied.any():
                 items = items[~implied]
+                live[implied] = 0.0
                 changed = True
-        nonempty = np.diff(a[setups][:, items].indptr) > 0
+        nonempty = (sub @ live) > 0  # = a[setups][:, items] has a non-zero in the row, no copy
         if not nonempty.all():
             setups = setups[nonempty]
             changed = True

@@ -108,7 +108,7 @@ def solve_cover_cpsat(
     time_limit: float | None = None,
     cost_scale: float = 1e6,
     work_limit: float | None = None,
-    warm_start: bool = False,
+    warm_start: bool | str = False,
 ) -> CoverSolution:
     """Cross-check solver, and the deterministic one: the same ILP with OR-Tools CP-SAT.
 
@@ -135,9 +135,12 @@ def solve_cover_cpsat(
         deterministic time units. With one worker and a fixed seed the search
         is deterministic, so the same input gives the same solution whether
         or not the budget is hit (status ``"work_limit"`` when it is).
-    warm_start : bool
+    warm_start : bool or "lp"
         Hint the :func:`greedy_cover` solution to CP-SAT; it is also returned
         (with CP-SAT's bound) if CP-SAT stops before it finds a solution.
+        ``"lp"``: hint the better of it and
+        :func:`gearsight.planning.warm_start.lp_rounded_cover` (an experiment,
+        ``docs/scaling.md`` section 7.6).
 
     Returns
     -------
@@ -174,6 +177,11 @@ def solve_cover_cpsat(
     hint = None
     if warm_start:
         hint = greedy_cover(inst.cover, inst.setup_cost, inst.setup_group, inst.group_cost)
+        if warm_start == "lp":  # the better of the greedy and the LP-rounded cover
+            from gearsight.planning.warm_start import lp_rounded_cover
+
+            lp = lp_rounded_cover(inst.cover, inst.setup_cost, inst.setup_group, inst.group_cost)
+            hint = lp if lp.objective < hint.objective - 1e-12 else hint
         used = set(int(j) for j in hint.setups)
         for j in range(m):
             model.add_hint(x[j], j in used)
@@ -256,7 +264,7 @@ def greedy_cover(
     uncovered = inst.coverable.copy()
     opened = np.zeros(inst.g, dtype=bool)
     chosen: list[int] = []
-    rows = sp.csr_array(a.astype(np.int64))  # exact integer gains, no dense temporaries
+    rows = sp.csr_array(a).astype(np.int64)  # exact integer gains, no dense int64 copy
     while uncovered.any():
         gain = rows @ uncovered.astype(np.int64)
         inc = c + np.where(opened[grp], 0.0, h[grp])

@@ -207,20 +207,24 @@ def plan_optimal(
                 group.append(classes.index(c))
                 meta.append(("rotary", c, st))
     del ivs  # the per-class windows are not needed past here: free them before the cover
-    cover = np.concatenate(cover_rows + [np.zeros((0, n_scans), bool)], axis=0)
-    del cover_rows
+    cover = _stack_rows(cover_rows, n_scans)  # empties cover_rows
     cost_a = np.array(cost)
     group_a = np.array(group, dtype=np.int64)
     g_cost = np.full(len(classes), times.head_index_s)
     symmetric = orb is not None and n_fixed == cost_a.size  # rotary scans break the orbits
     sym = _symmetric_bounds(orbit_group, orbit_counts, c_table, g_cost, orb) if symmetric else {}
-    kept_s, kept_i = _reduce_cover(cover, cost_a, group_a)
+    packed = np.packbits(cover, axis=1)  # 1 bit per entry from here on
+    sparse = _csr(cover)
+    del cover  # the reduction works on the sparse rows: the dense matrix is not held beside them
+    kept_s, kept_i = _reduce_cover(sparse, cost_a, group_a)
     if kept_i.size == 0:  # nothing to cover
+        del sparse
+        cover = np.unpackbits(packed, axis=1, count=n_scans).view(bool)
         sol, sol_setups = _solve_reduced(cover, cost_a, group_a, g_cost, options.time_limit_s)
-    else:
-        reduced = cover[np.ix_(kept_s, kept_i)]
-        packed = np.packbits(cover, axis=1)  # 1 bit per entry while HiGHS runs
         del cover
+    else:
+        reduced = sparse[kept_s][:, kept_i].toarray() != 0  # = cover[np.ix_(kept_s, kept_i)]
+        del sparse
         met, found = _meets_bound(reduced, cost_a[kept_s], group_a[kept_s], g_cost, sym, options)
         if met is not None:  # the greedy cover meets the proven bound: optimal, no ILP
             sol = met
@@ -242,13 +246,18 @@ def plan_optimal(
             )
         sol_setups = kept_s[sol.setups]
         del reduced
-        cover = np.unpackbits(packed, axis=1, count=n_scans).view(bool)
-        del packed
     proven = sol.status == "optimal" and sol.gap <= 1e-9
     certificate = (
         {"lower_bound_s": float(sol.dual_bound), "best_single_head_position_s": math.nan}
         if proven or options.work_limit is not None
-        else _certificates(cover, cost_a, group_a, len(classes), times, options)
+        else _certificates(
+            np.unpackbits(packed, axis=1, count=n_scans).view(bool),
+            cost_a,
+            group_a,
+            len(classes),
+            times,
+            options,
+        )
     )
     # chosen setups, moved onto the best member of their class
     by_class: dict[int, list] = {}
@@ -267,7 +276,7 @@ def plan_optimal(
                         index=i,
                         table_angle=(x + sh) % TWO_PI,
                         kind="fixed",
-                        scans=list(np.nonzero(cover[j])[0]),
+                        scans=list(np.nonzero(np.unpackbits(packed[j], count=n_scans))[0]),
                         points=np.zeros(0, np.int64),
                         point_omega=np.zeros(0),
                     )
@@ -349,7 +358,7 @@ def plan_optimal(
         "dual_bound_s": float(sol.dual_bound),
         **certificate,
         "gap": 0.0 if obj <= 0 else max(0.0, (obj - best_bound) / obj),
-        "candidates": int(cover.shape[0]) + n_dominated,
+        "candidates": int(packed.shape[0]) + n_dominated,
         "index_classes": len(classes),
         **seq,
         "total_lower_bound_s": total_lb,
@@ -453,6 +462,24 @@ def _require_ortools() -> None:
         import ortools  # noqa: F401
     except ImportError:
         raise InputError("--work-limit", "needs OR-Tools: pip install gearsight[ortools]") from None
+
+
+def _stack_rows(pieces: list[NDArray[np.bool_]], n_cols: int) -> NDArray[np.bool_]:
+    """The pieces stacked, shape (total rows, n_cols); each piece is freed once copied.
+
+    ``np.concatenate`` would hold every piece and the result at once: twice
+    the cover matrix (2 x 360 MB for the 200-tooth job). Here at most one
+    piece is held beside the result. ``pieces`` is left empty.
+    """
+    out = np.empty((sum(p.shape[0] for p in pieces), n_cols), bool)
+    lo = 0
+    pieces.reverse()
+    while pieces:
+        p = pieces.pop()
+        out[lo : lo + p.shape[0]] = p
+        lo += p.shape[0]
+        del p
+    return out
 
 
 def _gap(value: float, bound: float) -> float:

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gearsight.sight.thick_sight import refine_values
+from gearsight.sight.thick_sight import pose_tubes_clear, refine_values
 from gearsight.sight.windows import TWO_PI, IntervalSet
 
 #: A :class:`gearsight.sight.visibility.PosePredicate` (not imported: that module uses this one).
@@ -82,6 +82,33 @@ def _bisect(pred, pc, ic, lo, hi, v_lo, tol, iterations=None):
         lo = np.where(same, mid, lo)
         hi = np.where(same, hi, mid)
     return lo, hi
+
+
+def _partial_predicate(pred: PosePredicate, clearance: bool, tubes: bool):
+    """The predicate with the parts that a certificate proves true left out.
+
+    ``pred(pc, ic, omega)`` (both rays, the clearance, the tubes) where the
+    clearance bounds prove the clearance on a bracket (``clearance=False``) or
+    an inflated tube proof proves the tubes on it (``tubes=False``): the rays
+    first, then each remaining part where the rest holds, as
+    :meth:`~gearsight.sight.visibility.PosePredicate.__call__` does.
+    """
+    if not clearance and not tubes:
+        return pred.line_of_sight
+
+    def f(pc: NDArray, ic: NDArray, omega: NDArray) -> NDArray[np.bool_]:
+        pred.evaluations += omega.size
+        ok = pred.line_of_sight(pc, ic, omega)
+        if clearance:
+            idx = np.nonzero(ok)[0]
+            if idx.size:
+                ok[idx] = pred.clearance(pc[idx], ic[idx], omega[idx])
+        if tubes and pred.thick is not None and pred.thick.active:
+            idx = np.nonzero(ok)[0]
+            ok[idx] = pose_tubes_clear(pred, pc[idx], ic[idx], omega[idx])
+        return ok
+
+    return f
 
 
 def polish_boundaries(
@@ -199,9 +226,13 @@ def refine_rows(
         both rays clear (elsewhere the predicate is false whatever the
         clearance), and a change whose whole bracket the clearance bounds
         certify clear is bisected on the rays alone (the full predicate
-        equals the line of sight there; with the beam's and the receiver's
-        tubes on, ``pred.thick``, every change is bisected on the full
-        predicate). Both give the same samples, the same
+        equals the line of sight there). With the beam's and the receiver's
+        tubes on (``pred.thick``), which can change inside such a bracket,
+        the tubes are bisected too, except in a bracket whose clearance the
+        bounds do not certify and whose tubes one proof at its middle,
+        inflated by half its width (:func:`pose_tubes_clear`), holds: there
+        the rays and the clearance are bisected without the tubes
+        (``stats["bisected_tubes_certified"]``). Both give the same samples, the same
         brackets and the same boundaries; ``docs/exact-3d.md`` (section 8)
         measures the two.
 
@@ -316,17 +347,33 @@ def refine_rows(
         clear = _covered(omega, ch, r_ok, (j0[ch], ch), (j1[ch], ch + 1))
         margins(np.unique(np.concatenate([ch[~clear], ch[~clear] + 1])))
         clear = _covered(omega, ch, r_ok, (j0[ch], ch), (j1[ch], ch + 1))
-        if tubes:  # the tubes change within a bracket too: bisect on the full predicate
-            clear[:] = False
+        # the tubes change within a bracket too; a bracket whose tubes one inflated proof
+        # covers (at its middle, for half its width either side) keeps them throughout
+        # (tried only where the clearance may change: elsewhere the tubes must, and a
+        # failing proof costs more than it saves)
+        tube_ok = np.zeros(ch.size, dtype=bool)
+        try_ = np.nonzero(~clear)[0] if tubes else np.zeros(0, dtype=np.int64)
+        if try_.size:
+            c_ = ch[try_]
+            width = omega[c_ + 1] - omega[c_]
+            tube_ok[try_] = pose_tubes_clear(
+                pred, pc[c_], ic[c_], (omega[c_] + 0.5 * width) % TWO_PI, 0.5 * float(np.max(width))
+            )
         lo = np.empty(ch.size)
         hi = np.empty(ch.size)
         n_it = _halvings(float(np.max(omega[ch + 1] - omega[ch], initial=0.0)), tol)
-        for sel, f in ((clear, pred.line_of_sight), (~clear, pred)):
-            c_ = ch[sel]
-            lo[sel], hi[sel] = _bisect(
-                f, pc[c_], ic[c_], omega[c_], omega[c_ + 1], val[c_], tol, n_it
-            )
-        stats["bisected_on_rays"] = int(np.sum(clear))
+        for c_ok in (True, False):
+            for t_ok in (True, False):
+                sel = (clear == c_ok) & ((tube_ok | (not tubes)) == t_ok)
+                if not np.any(sel):
+                    continue
+                f = _partial_predicate(pred, clearance=not c_ok, tubes=not t_ok)
+                c_ = ch[sel]
+                lo[sel], hi[sel] = _bisect(
+                    f, pc[c_], ic[c_], omega[c_], omega[c_ + 1], val[c_], tol, n_it
+                )
+        stats["bisected_on_rays"] = int(np.sum(clear & (tube_ok | (not tubes))))
+        stats["bisected_tubes_certified"] = int(np.sum(tube_ok))
     rising = ~val[ch]  # false -> true: the arc starts at hi; true -> false: ends at lo
     t4 = time.perf_counter()
     if polish:

@@ -200,6 +200,35 @@ def _certify(g, lip: NDArray, t0: NDArray, t1: NDArray, length: NDArray, resolut
     return ok
 
 
+def _env_sure(cyls, origin: NDArray, v: NDArray, rho_max: NDArray, lip, length, resolution):
+    """Rays whose environment test :func:`_certify` certainly passes, shape (n,).
+
+    For a cylinder of radius R on ``[z0, z1]`` the distance of a point is at
+    least ``max(r - R, z0 - z, z - z1)``, so along the ray at least ``m =
+    max(min_t r(t) - R, z0 - max z, min z - z1)`` (the least radius from the
+    origin of the ray's horizontal projection, in closed form; z is linear).
+    With ``g >= m - rho_max = mu > 0`` on [0, 1], an interval of the branch and
+    bound stays undecided only while ``Lambda (tb - ta) >= ga + gb >= 2 mu``,
+    so the intervals it halves are at least ``mu / Lambda`` long, and it fails
+    (an undecided interval shorter than ``resolution / length``) only if ``mu
+    / Lambda < resolution / length``. A ray with ``mu`` above twice that (plus
+    1e-9 mm for rounding) for every cylinder is passed by it, so leaving it
+    out changes no verdict.
+    """
+    ox, oy, vx, vy = origin[:, 0], origin[:, 1], v[:, 0], v[:, 1]
+    vv = vx * vx + vy * vy
+    t = np.clip(-(ox * vx + oy * vy) / np.where(vv > 0.0, vv, 1.0), 0.0, 1.0)
+    r_min = np.hypot(ox + t * vx, oy + t * vy)
+    z_lo = np.minimum(origin[:, 2], origin[:, 2] + v[:, 2])
+    z_hi = np.maximum(origin[:, 2], origin[:, 2] + v[:, 2])
+    need = rho_max + 2.0 * lip * resolution / length + 1e-9
+    sure = np.ones(origin.shape[0], dtype=bool)
+    for cyl in cyls:
+        m = np.maximum(r_min - cyl.radius, np.maximum(cyl.z0 - z_hi, z_lo - cyl.z1))
+        sure &= m > need
+    return sure
+
+
 def tubes_clear(
     outline,
     cylinders,
@@ -253,23 +282,27 @@ def tubes_clear(
     lip = length + np.maximum(cone, kappa * length) + lam
     ok = c > 0.0
 
-    def rho(i: NDArray, t: NDArray) -> NDArray:
-        return np.minimum(cap + cone * t, kappa[i] * length[i] * t) + lam[i] * t
-
-    def x(i: NDArray, t: NDArray) -> NDArray:
-        return origin[i] + t[:, None] * v[i]
-
-    def g_gear(i: NDArray, t: NDArray) -> NDArray:
-        return outline.margin(x(i, t)) / lip_gear - rho(i, t)
-
+    kl = kappa * length
     cyls = list(cylinders)
 
-    def g_env(i: NDArray, t: NDArray) -> NDArray:
-        pts = x(i, t)
-        d = np.full(t.size, np.inf)
-        for cyl in cyls:
-            d = np.minimum(d, cylinder_distance(cyl, pts))
-        return d - rho(i, t)
+    def g_of(sel: NDArray, gear: bool):
+        """``g(j, t)`` of the rays ``sel`` (their arrays gathered once, by column)."""
+        ox, oy, oz = (np.ascontiguousarray(origin[sel, k]) for k in range(3))
+        vx, vy, vz = (np.ascontiguousarray(v[sel, k]) for k in range(3))
+        kl_, la = kl[sel], lam[sel]
+
+        def g(j: NDArray, t: NDArray) -> NDArray:
+            x, y, z = ox[j] + t * vx[j], oy[j] + t * vy[j], oz[j] + t * vz[j]
+            rho = np.minimum(cap + cone * t, kl_[j] * t) + la[j] * t
+            if gear:
+                return outline.margin_xyz(x, y, z) / lip_gear - rho
+            pts = np.stack([x, y, z], axis=-1)
+            d = np.full(t.size, np.inf)
+            for cyl in cyls:
+                d = np.minimum(d, cylinder_distance(cyl, pts))
+            return d - rho
+
+        return g
 
     idx = np.nonzero(ok)[0]
     if idx.size == 0:
@@ -278,14 +311,20 @@ def tubes_clear(
     t0, t1, near = clip_to_cylinder(origin[idx], end[idx], r_out, -rho_max, g_.face_width + rho_max)
     sub = idx[near]
     if sub.size:
-        okg = _certify(
-            lambda j, t: g_gear(sub[j], t), lip[sub], t0[near], t1[near], length[sub], resolution
-        )
+        okg = _certify(g_of(sub, True), lip[sub], t0[near], t1[near], length[sub], resolution)
         ok[sub[~okg]] = False
     idx = np.nonzero(ok)[0]
     if idx.size and cyls:
+        # rays that pass every cylinder farther than the branch and bound could fail on
+        # are certified by it: leave them out (same verdict, _env_sure)
+        idx = idx[
+            ~_env_sure(
+                cyls, origin[idx], v[idx], cap + cone + lam[idx], lip[idx], length[idx], resolution
+            )
+        ]
+    if idx.size and cyls:
         oke = _certify(
-            lambda j, t: g_env(idx[j], t),
+            g_of(idx, False),
             lip[idx],
             np.zeros(idx.size),
             np.ones(idx.size),
