@@ -8,7 +8,9 @@ head (all its mount rolls), the ``default`` machine and scene.
 * point: :func:`gearsight.jobs.plan.plan_job` with ``typical-plt``, the
   default exact 3D plan (the baseline of the same run).
 
-Printed: the planning times, each plan's machine time and coverage, and the
+Printed: the planning times (wall and CPU of this process: the machine is
+shared, so the CPU time and the ratio to the point plan of the same run are
+the figures to compare), each plan's machine time and coverage, and the
 independent check of the line plan (:func:`gearsight.jobs.verify_sweeps.verify_sweeps`).
 """
 
@@ -34,16 +36,16 @@ def main() -> None:
     times, machine = load_machine("default")
     sensor = load_sensor("typical-line-scanner")
     print(f"machine: {describe()}")
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     doc, plan, _ = sweep_plan_job(
         gf, sensor, "typical-line-scanner", mounts_of(head.head, head.positions), "ph10", times
     )
-    t_line = time.perf_counter() - t
+    t_line, c_line = time.perf_counter() - t, time.process_time() - c
     t = time.perf_counter()
     check = verify_sweeps(doc)
     t_check = time.perf_counter() - t
     pts = inspection_points(gf.gear, gf.points)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     job = plan_job(
         gf,
         pts,
@@ -54,13 +56,14 @@ def main() -> None:
         machine,
         mounts=head.head.mounts(),
     )
-    t_point = time.perf_counter() - t
+    t_point, c_point = time.perf_counter() - t, time.process_time() - c
     n_flanks = len(plan.sweeps and {(s.tooth, s.flank) for s in plan.sweeps}) + len(
         plan.unreachable
     )
     swept = n_flanks - len(plan.unreachable)
     print(
-        f"line : planned in {t_line:6.2f} s: {len(plan.sweeps)} sweeps, machine time "
+        f"line : planned in {t_line:6.2f} s (CPU {c_line:.2f} s): "
+        f"{len(plan.sweeps)} sweeps, machine time "
         f"{plan.total_time:.2f} s (bound ratio {plan.bound_ratio:.3f}, file-order baseline "
         f"{plan.baseline_time:.2f} s), {swept}/{n_flanks} flanks covered at the density rule"
     )
@@ -70,9 +73,11 @@ def main() -> None:
     )
     c = job.chosen
     print(
-        f"point: planned in {t_point:6.2f} s: {c.counts['setups']} setups, machine time "
+        f"point: planned in {t_point:6.2f} s (CPU {c_point:.2f} s): "
+        f"{c.counts['setups']} setups, machine time "
         f"{c.totals['total']:.2f} s, {len(pts) - len(c.unreachable)}/{len(pts)} points reachable"
     )
+    print(f"line / point planning time: wall {t_line / t_point:.3f}, CPU {c_line / c_point:.3f}")
     print(f"load average after the run: {describe().rsplit(' ', 1)[-1]}")
 
 

@@ -38,3 +38,34 @@ def fig_positions():
 
 def deg(x):
     return math.radians(x)
+
+
+#: Known profile and helix slopes for the line-scan simulate/evaluate tests (um).
+LINE_DEVIATIONS = """
+[right.profile]
+slope_um = 6.0
+[right.helix]
+slope_um = -4.0
+[left.profile]
+slope_um = -3.0
+[left.helix]
+slope_um = 5.0
+"""
+
+
+@pytest.fixture(scope="session")
+def line_plan(tmp_path_factory):
+    """A fast line-scan plan: Table 1, tooth 1, both flanks, mount roll fixed; (dir, gear, plan)."""
+    from runner import run_cli
+
+    d = tmp_path_factory.mktemp("lineplan")
+    text = open(TABLE1, encoding="utf-8").read().replace("teeth = [1, 2, 3]", "teeth = [1]")
+    gear = d / "gear.toml"
+    gear.write_text(text, encoding="utf-8")
+    plan = d / "ls.json"
+    rc, _, err = run_cli(
+        "plan", gear, "--probe", "typical-line-scanner", "--probe-roll", "-90", "-o", plan
+    )
+    assert rc == 0, err
+    (d / "dev.toml").write_text(LINE_DEVIATIONS, encoding="utf-8")
+    return d, gear, plan

@@ -199,6 +199,21 @@ BAD = {
         "sensor",
         "must be a table",
     ),
+    "housing-negative-width": (
+        line(("sensor.housing", "width_mm", "-60.0")),
+        "sensor.housing.width_mm",
+        "positive",
+    ),
+    "housing-switch-text": (
+        line(("sensor.housing", "enabled", '"yes"')),
+        "sensor.housing.enabled",
+        "true or false",
+    ),
+    "housing-unknown-key": (
+        line(("sensor.housing", "height_mm", "40.0")),
+        "sensor.housing.height_mm",
+        "unknown key",
+    ),
     "unknown-table": (
         line(lambda t: t + "\n[camera]\npixels = 2048\n"),
         "camera",

@@ -38,6 +38,7 @@ def test_main_job_writes_every_output(out):
         "verify.txt",
         "plan-summary.txt",
         "path-cost-ratios.json",
+        "sensor-comparison.json",
     }
     names = {p.name for p in out.iterdir()}
     assert expected <= names, sorted(expected - names)
@@ -118,3 +119,50 @@ def test_main_job_chooses_the_mount_and_its_plan_survives_the_perturbations(out)
     lines = (out / "verify.txt").read_text().splitlines()
     pert = [x for x in lines if x.startswith("gearsight verify --perturb plan.json")]
     assert len(pert) == 1 and pert[0].endswith(" with 0 violation(s)"), pert
+
+
+def test_main_job_compares_the_point_laser_with_the_line_scanner(out):
+    """sensor-comparison.json: both sensors on every flank, coverage checked independently."""
+    import numpy as np
+
+    from gearsight.io.files import load_gear
+    from gearsight.jobs.verify_sweeps import _grid
+    from gearsight.metrology.simulate import planned_measurements
+
+    rec = json.loads((out / "sensor-comparison.json").read_text(encoding="utf-8"))
+    pl, ls = rec["point_laser"], rec["line_scanner"]
+    plan = load_plan(out / "plan.json")
+    g = load_gear(TABLE1).gear
+    assert rec["flanks"] == 2 * g.teeth
+    # the point laser's figures are those of the main job's plan
+    assert pl["machine_time_s"] == plan["totals"]["total_s"]
+    pm = planned_measurements(plan)
+    assert pl["points"] == len(pm) and pl["flanks"] == 2 * g.teeth
+    # its coverage, by the verify checker's own density grid
+    area = (tuple(rec["area"]["roll_length_mm"]), tuple(rec["area"]["z_mm"]))
+    d = rec["density"]
+    shares = []
+    for t in range(1, g.teeth + 1):
+        for f in (1, -1):
+            on = (pm.tooth == t) & (pm.flank == f)
+            occ = _grid(
+                g.base_radius * pm.roll[on],
+                pm.z[on],
+                g.base_radius,
+                area,
+                d["cell_arc_mm"],
+                d["cell_z_mm"],
+            )
+            shares.append(occ.mean())
+    assert abs(pl["coverage"] - float(np.mean(shares))) < 1e-12
+    assert 0.0 < pl["coverage"] < 0.5  # 8 sections of 40 points: a few rows of cells
+    # the line scanner covers every cell of every flank, faster than its baseline order
+    assert ls["flanks_swept"] == 2 * g.teeth and ls["unreachable"] == []
+    assert ls["coverage"] == 1.0 and ls["points"] > 10 * pl["points"]
+    assert ls["lower_bound_s"] <= ls["machine_time_s"] <= ls["baseline_time_s"]
+    assert ls["housing"] is not None
+    for r in (pl, ls):
+        assert r["rms_noise_um"] > 0 and r["traces"] > 0 and r["u_f_Halpha_median_um"] > 0
+    summary = (out / "plan-summary.txt").read_text(encoding="utf-8")
+    assert "point laser vs line scanner" in summary
+    assert f"{ls['machine_time_s']:7.1f} s machine time" in summary

@@ -12,6 +12,7 @@ import math
 
 import pytest
 
+from cases import coarse_scene
 from gearsight.cli import main
 from gearsight.io.files import load_head
 from gearsight.jobs.plan import choose_mount
@@ -168,7 +169,7 @@ def test_a_60_deg_incidence_limit_gives_a_complete_verified_plan_on_the_right_mo
     assert probe60 != probe
     (tmp_path / "probe60.toml").write_text(probe60)
     scene = (data / "scenes/default.toml").read_text()
-    coarse = re.sub(r"chordal_tolerance_mm = [0-9.e-]+", "chordal_tolerance_mm = 0.004", scene)
+    coarse = coarse_scene(scene)
     (tmp_path / "scene.toml").write_text(coarse)
     gear = open(TABLE1).read().split("[points]")[0] + GEAR.split("face_width = 20.0")[1]
     (tmp_path / "gear.toml").write_text(gear)

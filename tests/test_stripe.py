@@ -23,10 +23,18 @@ from gearsight.geometry.flank import flank_surface
 from gearsight.geometry.gear import gear_from_iso21771
 from gearsight.io.files import load_sensor
 from gearsight.io.scene_file import load_scene
-from gearsight.sight.line_sensor import emitter_rays
+from gearsight.sight.line_sensor import emitter_rays, ray_depth_range
 from gearsight.sight.probe import orientation_angles_literal
 from gearsight.sight.scene import Scene
-from gearsight.sight.stripe import flank_roll_limits, measure_stripes, stripe_pose
+from gearsight.sight.stripe import (
+    _may_meet_flank,
+    _no_root_between,
+    _residual,
+    flank_roll_limits,
+    measure_stripes,
+    ray_flank_hits,
+    stripe_pose,
+)
 
 #: March step of the reference along each ray (mm).
 MARCH = 0.004
@@ -193,3 +201,147 @@ def test_stripe_windows_agree_with_the_per_ray_reference(table1, name):
     }
     assert total > 0.05 * e.shape[0] * sen.points_per_line
     assert sum(int(v.sum()) for v in causes.values()) > 0
+
+
+@pytest.mark.parametrize("name", list(GEARS))
+def test_pruned_ray_flank_hits_are_bit_for_bit_those_of_every_ray(table1, name):
+    """Leaving out the rays that cannot meet the flank changes no other ray's result."""
+    kw = GEARS[name]
+    g = (
+        table1
+        if kw is None
+        else gear_from_iso21771(
+            teeth=kw["teeth"],
+            normal_module=kw["normal_module"],
+            normal_pressure_angle=math.radians(20.0),
+            helix_angle=math.radians(kw["helix"]),
+            hand=kw["hand"],
+            profile_shift=0.1,
+            face_width=20.0,
+        )
+    )
+    sen = sensor(201)
+    a, o, omega, tooth, flank, z, roll = poses(g, 7 + zlib.crc32(name.encode()), 40)
+    # some poses far from the flank too: whole stripes that miss it
+    omega[:8] += np.linspace(-1.5, 1.5, 8)
+    e, ag, og = stripe_pose(g, sen, a, o, omega, tooth, flank, z, roll)
+    d = emitter_rays(ag, og, sen.gammas)
+    near, far = ray_depth_range(sen.gammas, sen.standoff, sen.depth_of_field)
+    fast = ray_flank_hits(g, tooth, flank, e, d, near, far)
+    full = ray_flank_hits(g, tooth, flank, e, d, near, far, prune=False)
+    for x, y in zip(fast, full, strict=True):
+        np.testing.assert_array_equal(x, y)
+    hit = np.isfinite(full[0])
+    lo, hi = (np.broadcast_to(x, hit.shape) for x in (near, far))
+    pruned = ~_may_meet_flank(g, e, d, lo, hi)
+    assert hit.any() and pruned.any() and not (pruned & hit).any()
+
+
+def _gear(table1, name):
+    kw = GEARS[name]
+    if kw is None:
+        return table1
+    return gear_from_iso21771(
+        teeth=kw["teeth"],
+        normal_module=kw["normal_module"],
+        normal_pressure_angle=math.radians(20.0),
+        helix_angle=math.radians(kw["helix"]),
+        hand=kw["hand"],
+        profile_shift=0.1,
+        face_width=20.0,
+    )
+
+
+@pytest.mark.parametrize("name", list(GEARS))
+def test_screened_bracketing_is_bit_for_bit_the_full_grid(table1, name):
+    """The residual on every 8th grid node, and between only where a root may be: same hits."""
+    g = _gear(table1, name)
+    sen = sensor(201)
+    a, o, omega, tooth, flank, z, roll = poses(g, 11 + zlib.crc32(name.encode()), 40)
+    omega[:6] += np.linspace(-1.2, 1.2, 6)
+    e, ag, og = stripe_pose(g, sen, a, o, omega, tooth, flank, z, roll)
+    d = emitter_rays(ag, og, sen.gammas)
+    near, far = ray_depth_range(sen.gammas, sen.standoff, sen.depth_of_field)
+    for prune in (True, False):
+        fast = ray_flank_hits(g, tooth, flank, e, d, near, far, prune=prune)
+        full = ray_flank_hits(g, tooth, flank, e, d, near, far, prune=prune, coarse=None)
+        for x, y in zip(fast, full, strict=True):
+            np.testing.assert_array_equal(x, y)
+    assert np.isfinite(full[0]).sum() > 0.1 * full[0].size
+
+
+@pytest.mark.parametrize("name", list(GEARS))
+def test_no_root_proof_holds_on_a_dense_march(table1, name):
+    """Where the Lipschitz bound proves |f| > 0 on a ray interval, 400 samples in it agree."""
+    g = _gear(table1, name)
+    sen = sensor(41)
+    a, o, omega, tooth, flank, z, roll = poses(g, 5 + zlib.crc32(name.encode()), 30)
+    omega[:6] += np.linspace(-1.2, 1.2, 6)
+    e, ag, og = stripe_pose(g, sen, a, o, omega, tooth, flank, z, roll)
+    d = emitter_rays(ag, og, sen.gammas)  # (P, n, 3)
+    near, far = ray_depth_range(sen.gammas, sen.standoff, sen.depth_of_field)
+    # intervals of 1/12 of the depth of field along every ray (the screening's size)
+    edges = near + (far - near) * np.linspace(0.0, 1.0, 13)[:, None]  # (13, n)
+    ra, rb = edges[:-1].T[None], edges[1:].T[None]  # (1, n, 12)
+    ee, dd = e[:, None, None, :], d[:, :, None, :]
+    tk, fl = tooth[:, None, None], flank[:, None, None]
+    fa, _ = _residual(g, tk, fl, ee + ra[..., None] * dd)
+    fb, _ = _residual(g, tk, fl, ee + rb[..., None] * dd)
+    proven = _no_root_between(g, ee, dd, ra, rb, fa, fb)
+    assert 0.3 < proven.mean() < 1.0  # it proves most intervals, not every one
+    ip, ir, ik = np.nonzero(proven)
+    s = np.linspace(0.0, 1.0, 401)
+    rho = ra[0, ir, ik][:, None] + (rb - ra)[0, ir, ik][:, None] * s  # (m, 401)
+    x = e[ip][:, None] + rho[..., None] * d[ip, ir][:, None]
+    f, _ = _residual(g, tooth[ip][:, None], flank[ip][:, None], x)
+    assert np.all(np.abs(f) > 0)
+    # the sign never changes inside a proven interval (no root, no wrap)
+    assert np.all(np.sign(f) == np.sign(f[:, :1]))
+
+
+def test_the_line_scanners_housing_is_in_the_body_check(table1):
+    """A pose whose rays are clear but whose housing comes 1 mm from the table top.
+
+    The stripe runs vertically (o horizontal, s = a x o = -z) with the emitter
+    at z = 1 mm, so the housing's 60 mm width reaches z = -29 mm, 1 mm above the
+    table top at -30 mm (the default scene's 30 mm support, toe clamps off):
+    less than the 2 mm clearance. The point laser's 30 mm box reaches -14 mm.
+    """
+    from gearsight.geometry.frames import rotate_z
+    from gearsight.sight.line_sensor import scene_with_housing
+
+    g = table1
+    sen = load_sensor("typical-line-scanner")
+    assert sen.housing is not None and sen.housing.width == 60.0
+    spec = load_scene()
+    spec = replace(spec, clamps=replace(spec.clamps, toe_clamps=False))
+    z, roll = 1.0, 0.45
+    n = flank_surface(g, 1, 1, z, roll).normal
+    a = rotate_z(-np.array([n[0], n[1], 0.0]) / math.hypot(n[0], n[1]), math.radians(15.0))
+    o = -np.cross([0.0, 0.0, 1.0], a)
+    np.testing.assert_allclose(np.cross(a, o), [0.0, 0.0, -1.0], atol=1e-15)  # s vertical
+    e, ag, og = stripe_pose(g, sen, a[None], o[None], [0.0], [1], [1], [z], [roll])
+    out = {}
+    for name, sp in (("point box", spec), ("housing", sen.scene_spec(spec))):
+        scene = Scene(g, sen.probe, sp)
+        m = measure_stripes(scene, sen, e, ag, og, 1, 1)
+        lo, _ = scene.clearance_bounds(e, ag, og, approach=sp.check.retract)
+        out[name] = m, lo[0]
+    point, house = out["point box"], out["housing"]
+    # the rays are the same and clear: hundreds in the region with clear emitter and camera rays
+    clear = house[0].in_region & house[0].beam_clear & house[0].lens_clear
+    assert clear.sum() > 300
+    p0 = point[0]
+    np.testing.assert_array_equal(clear, p0.in_region & p0.beam_clear & p0.lens_clear)
+    # the point box keeps its clearance and measures them; the housing does not
+    assert point[0].body_clear[0] and point[0].measured.sum() == clear.sum()
+    assert not house[0].body_clear[0] and house[0].measured.sum() == 0
+    # the cause is the body box against the table, at the closed-form gap
+    k, j = np.unravel_index(np.argmin(house[1]), house[1].shape)
+    scene = Scene(g, sen.probe, sen.scene_spec(spec))
+    assert (scene.geometry.names[k], scene.part_names[j]) == ("body", "table")
+    top = -spec.fixture.support_height
+    assert abs(house[1].min() - (z - 30.0 - top)) < 1e-6
+    assert abs(point[1][0].min() - (z - 15.0 - top)) < 1e-6
+    # the switch: no housing is the scene's own body
+    assert scene_with_housing(spec, None) is spec

@@ -41,9 +41,9 @@ def test_cli_verify_passes_the_plan(table1_plan):
 
 
 def test_table1_sweeps_pass_the_independent_check(table1_plan):
-    doc = table1_plan[0]
+    doc, out, _ = table1_plan
     assert doc["sweeps"], "no flank was swept"
-    check = verify_sweeps(doc)  # the library call behind the CLI's verify, with its figures
+    check = verify_sweeps(doc, out)  # the library call behind the CLI's verify, with its figures
     assert check.violations == []
     assert check.coverage and all(v == 1.0 for v in check.coverage.values())
     swept = {(s["tooth"], s["flank"]) for s in doc["sweeps"]}
@@ -71,7 +71,7 @@ def test_the_checker_catches_a_broken_plan(table1_plan, mistake):
     else:
         sw["lines"] = sw["lines"] // 2
         want = "more than the cell height"
-    check = verify_sweeps(doc)
+    check = verify_sweeps(doc, table1_plan[1])  # the gear file is relative to the plan's folder
     assert any(want in v for v in check.violations), check.violations[:3]
 
 
@@ -103,3 +103,53 @@ def test_a_broken_line_plan_document_is_one_input_error(tmp_path):
     rc, out, err = run_cli("verify", p)
     assert rc == 2 and out == "" and err.count("\n") == 1
     assert err.startswith("gearsight: error: plan: not a valid line-scan plan"), err
+
+
+@pytest.mark.parametrize("wide", [False, True])
+def test_screened_index_positions_are_those_of_the_per_position_reference(table1, wide):
+    from gearsight.io.files import load_head
+    from gearsight.planning.sweeps import _screen_indices, _screen_indices_reference
+
+    head = load_head("ph10").head
+    g = table1
+    found = 0
+    for index in head.mounts().values():
+        for side in (1, -1):
+            for z, roll in ((0.5 * g.face_width, 0.45), (3.0, 0.3), (19.0, 0.6)):
+                fast = _screen_indices(g, side, index, z, roll, wide)
+                ref = _screen_indices_reference(g, side, index, z, roll, wide)
+                assert fast == ref
+                found += len(fast)
+    assert found > 0
+
+
+def test_the_mount_prune_chooses_as_planning_every_mount_in_full(monkeypatch, table1):
+    """mount_covers skips only sides of mounts that have lost more flanks than a finished one."""
+    import gearsight.jobs.sweep_plan as job
+
+    flanks = [(t, f) for t in (1, 2, 3) for f in (1, -1)]
+    # per (mount, side): a cover or none; mount 0 loses its right flanks
+    covers = {
+        (0.0, 1): [],
+        (0.0, -1): ["g0-"],
+        (1.0, 1): ["g1+"],
+        (1.0, -1): ["g1-"],
+        (2.0, 1): ["g2+"],
+        (2.0, -1): [],
+    }
+    calls = []
+
+    def fake(gear, sensor, scene, index, side, area, rule, times):
+        calls.append((index, side))
+        return covers[(index, side)]
+
+    monkeypatch.setattr(job, "side_cover", fake)
+    mounts = {0.0: 0.0, 1.0: 1.0, 2.0: 2.0}
+    got = job.mount_covers(table1, None, None, mounts, flanks, None, None, None)
+    # the right side first on every mount; then the left, mounts 1 and 2 (no flank lost
+    # yet) before mount 0 (3 lost), which mount 1 (0 lost in all) has beaten by then
+    assert set(got) == {1.0, 2.0} and got[1.0] == {1: ["g1+"], -1: ["g1-"]}
+    assert (0.0, -1) not in calls and len(calls) == 5
+    # brute force: every mount in full, the fewest flanks lost
+    lost = {r: sum(3 for s in (1, -1) if not covers[(r, s)]) for r in mounts}
+    assert min(lost, key=lambda r: (lost[r], r)) in got

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -254,6 +255,7 @@ def cmd_plan_line(args, sensor) -> int:
     from gearsight.jobs.sweep_plan import mounts_of, sweep_plan_job
 
     gf = load_gear(args.gear)
+    gf = replace(gf, points=_point_overrides(gf.points, args))  # --teeth, --flanks, ...
     times, _ = load_machine(args.machine)
     if args.index:
         mounts, head_arg = {0.0: _parse_index(args.index)}, "explicit (--index)"
@@ -266,7 +268,9 @@ def cmd_plan_line(args, sensor) -> int:
             if hf.head is not None
             else mounts_of(None, hf.positions)
         )
-    doc, plan, seconds = sweep_plan_job(gf, sensor, args.probe, mounts, head_arg, times, args.scene)
+    doc, plan, seconds = sweep_plan_job(
+        gf, sensor, args.probe, mounts, head_arg, times, args.scene, plan_path=args.output
+    )
     text = to_json(doc)
     if args.output:
         atomic_write(args.output, text)
@@ -300,8 +304,13 @@ def cmd_plan(args) -> int:
         return cmd_plan_line(args, sensor)
     job = run_plan(args)
     doc, plans = job.document, job.plans
+    layout = getattr(args, "plan_layout", "rows")
     if args.output:
-        write_plan(doc, args.output, args.csv)
+        write_plan(doc, args.output, args.csv, layout)
+    elif layout == "columns":
+        from gearsight.io.plan_columns import compact, compact_json
+
+        sys.stdout.write(compact_json(compact(doc)))
     else:
         sys.stdout.write(to_json(doc))
     print_summary(plans, sys.stderr if not args.output else sys.stdout)
@@ -467,6 +476,13 @@ def build_parser() -> argparse.ArgumentParser:
         "plan whether or not it is hit (needs the ortools extra)",
     )
     s.add_argument("--csv", help="measurement CSV (default: next to -o with .csv)")
+    s.add_argument(
+        "--plan-layout",
+        choices=("rows", "columns"),
+        default="rows",
+        help="measurements in plan.json as one object each (default) or as columns, "
+        "smaller and faster to write; every command reads both (docs/formats.md)",
+    )
     s.add_argument("-o", "--output", help="plan JSON file; stdout if omitted")
     s.set_defaults(func=cmd_plan)
 

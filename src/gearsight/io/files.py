@@ -18,7 +18,7 @@ from gearsight.geometry.points import PointSpec
 from gearsight.io.schema import Table, only_tables, read_toml
 from gearsight.metrology.modifications import DesignModifications
 from gearsight.sight.head import Head, IndexPositions, explicit_positions
-from gearsight.sight.line_sensor import MAX_POINTS_PER_LINE, LineSensor
+from gearsight.sight.line_sensor import MAX_POINTS_PER_LINE, Housing, LineSensor
 from gearsight.sight.probe import AllowableRegion, CollisionConstants, PolygonRegion, Probe
 
 PRESET_DIR = "data"
@@ -192,6 +192,7 @@ def parse_sensor(doc: dict, path: str = "<probe>") -> Probe | LineSensor:
     if n > MAX_POINTS_PER_LINE:
         raise InputError(t.name("points_per_line"), f"must be <= {MAX_POINTS_PER_LINE}, got {n}")
     rate = t.number("line_rate_hz", positive=True, hi=1e6)
+    housing = _parse_housing(t.table("housing"))
     t.finish()
     if probe.measuring_range >= 2.0 * probe.standoff:
         raise InputError(
@@ -206,7 +207,27 @@ def parse_sensor(doc: dict, path: str = "<probe>") -> Probe | LineSensor:
         line_rate=rate,
         name=probe.name,
         source=probe.source,
+        housing=housing,
     )
+
+
+def _parse_housing(h: Table | None) -> Housing | None:
+    """The ``[sensor.housing]`` table: the scanner's body box (mm), or None when absent or off.
+
+    ``enabled = false`` leaves the scene file's probe body in its place.
+    """
+    if h is None:
+        return None
+    on = h.raw("enabled", True)
+    if not isinstance(on, bool):
+        raise InputError(h.name("enabled"), f"must be true or false, got {on!r}")
+    out = Housing(
+        width=h.number("width_mm", positive=True, hi=1000.0),
+        margin=h.number("margin_mm", nonnegative=True, hi=1000.0),
+        length=h.number("length_mm", positive=True, hi=1000.0),
+    )
+    h.finish()
+    return out if on else None
 
 
 def _parse_point_probe(doc: dict, path: str) -> Probe:

@@ -53,9 +53,12 @@ def run_main_job(gear_path: str, out: Path, log: TextIO) -> None:
        ``plan-planes.json`` keeps the collision-plane plan for comparison.
     4. A simulated measurement of the optimal plan with the deviations of
        ``examples/deviations-example.toml`` and its ISO 1328-1 evaluation.
-    5. The clipped/exact path cost ratio on the paper's random example
+    5. The same flanks planned with the default line scanner beside the point
+       laser's exact plan (``sensor-comparison.json``, a line in
+       ``plan-summary.txt``): machine time, coverage, predicted uncertainty.
+    6. The clipped/exact path cost ratio on the paper's random example
        (Figs 3-4) and on real windows.
-    6. Figures: geometry (Figs 12-13), allowable region (Fig. 10), windows
+    7. Figures: geometry (Figs 12-13), allowable region (Fig. 10), windows
        (Figs 14-15), path examples (Figs 3-4).
     """
     from gearsight.geometry.points import PointSpec, inspection_points
@@ -244,9 +247,19 @@ def run_main_job(gear_path: str, out: Path, log: TextIO) -> None:
         atomic_write(out / "results.qif", qif_results(ev, eval_doc))
         print_evaluation_summary(ev, log)
     log.write(f"DMIS program: {out}/plan.dms ({program.text.count(chr(10))} lines)\n")
+    # -- the same flanks with the default line scanner, side by side with the point laser
+    from dataclasses import replace
+
+    from gearsight.jobs.sensor_comparison import compare_sensors, comparison_lines
+
+    cmp_rec = compare_sensors(
+        replace(gf, points=spec_all), docs["optimal"], head.head.mounts(), head.name, times
+    )
+    atomic_write(out / "sensor-comparison.json", to_json(cmp_rec))
     buf = io.StringIO()
     print_summary({f"{m} (planes)": p for m, p in plans.items()}, buf)
     print_summary({f"{m} (exact 3D)": p for m, p in exact_plans.items()}, buf)
+    buf.write(comparison_lines(cmp_rec))
     atomic_write(out / "plan-summary.txt", buf.getvalue())
     log.write(buf.getvalue())
 

@@ -163,8 +163,10 @@ def evaluate_measurement(
     gear_path : str or Path
         Gear TOML file; its ``[points]`` profile range is the default active profile.
     measured_path : str or Path
-        Measured-points CSV file (``docs/evaluation.md``), or DMIS results
-        (``.dmo``, ``docs/dmis.md``).
+        Measured-points CSV file (``docs/evaluation.md``), DMIS results
+        (``.dmo``, ``docs/dmis.md``), or a line-scan cloud CSV
+        (:mod:`gearsight.io.line_cloud`; evaluated by
+        :func:`gearsight.jobs.line_measurement.evaluate_line_cloud`).
     options : EvaluationOptions, optional
         Ranges, filters and outlier rules; the defaults of ``gearsight evaluate``.
 
@@ -177,10 +179,15 @@ def evaluate_measurement(
     from gearsight.geometry.points import roll_range
     from gearsight.io.dmis_results import is_dmis_results, load_dmis_results
     from gearsight.io.files import load_gear
+    from gearsight.io.line_cloud import is_line_cloud
     from gearsight.io.measured import load_measured
     from gearsight.metrology.document import evaluation_document
     from gearsight.metrology.evaluate import evaluate
 
+    if is_line_cloud(measured_path):  # a line-scan cloud: the areal path
+        from gearsight.jobs.line_measurement import evaluate_line_cloud
+
+        return evaluate_line_cloud(gear_path, measured_path, options)
     gf = load_gear(gear_path)
     opts = EvaluationOptions() if options is None else options
     roll = roll_range(gf.gear, gf.points)

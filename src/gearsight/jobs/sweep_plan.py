@@ -17,8 +17,15 @@ import time
 from gearsight import __version__
 from gearsight.geometry.points import roll_range
 from gearsight.io.files import GearFile
+from gearsight.io.sweep_plan_in import gear_file_record
 from gearsight.metrology.options import EvaluationOptions, resolve_ranges
-from gearsight.planning.sweeps import DensityRule, EvaluationArea, SweepPlan, plan_sweeps
+from gearsight.planning.sweeps import (
+    DensityRule,
+    EvaluationArea,
+    SweepPlan,
+    plan_sweeps,
+    side_cover,
+)
 from gearsight.planning.timing import MachineTimes
 from gearsight.sight.head import Head, IndexPositions
 from gearsight.sight.line_sensor import LineSensor
@@ -43,6 +50,7 @@ def sweep_plan_job(
     times: MachineTimes,
     scene_arg: str = "default",
     rule: DensityRule | None = None,
+    plan_path: str | None = None,
 ) -> tuple[dict, SweepPlan, float]:
     """Plan the sweeps of the gear file's flanks; return (document, plan, planning seconds).
 
@@ -57,6 +65,9 @@ def sweep_plan_job(
         The head's index positions per mount roll (rad).
     times : MachineTimes
     rule : DensityRule, optional
+    plan_path : str, optional
+        Where the document will be written: its ``gear_file`` is then
+        relative to that file's folder (:func:`plan_document`).
     """
     from gearsight.geometry.points import inspection_points
     from gearsight.io.scene_file import load_scene
@@ -70,26 +81,83 @@ def sweep_plan_job(
         key=lambda x: (x[0], -x[1]),
     )
     area = evaluation_area(gear_file)
-    scene = Scene(g, sensor.probe, load_scene(scene_arg))
+    scene = Scene(g, sensor.probe, sensor.scene_spec(load_scene(scene_arg)))
+    # the screening's rays reach a third of the gear or more: one whole-gear scene
+    # costs less than the seven rebuilds as they spread (the same answers)
+    scene.reserve_all_sectors()
+    geoms = mount_covers(g, sensor, scene, mounts, flanks, area, rule, times)
     best = None
-    for roll, index in mounts.items():
-        plan = plan_sweeps(g, sensor, scene, index, flanks, area, rule, times)
-        key = (len(plan.unreachable), plan.total_time)
+    for pos, (roll, index) in enumerate(mounts.items()):
+        if roll not in geoms:  # pruned: it leaves more flanks unreachable than another
+            continue
+        plan = plan_sweeps(g, sensor, scene, index, flanks, area, rule, times, geoms[roll])
+        key = (len(plan.unreachable), plan.total_time, pos)
         if best is None or key < best[0]:
             best = (key, roll, plan)
     assert best is not None
     _, roll, plan = best
     seconds = time.perf_counter() - t0
-    return plan_document(gear_file, sensor_arg, head_arg, scene_arg, roll, plan), plan, seconds
+    doc = plan_document(
+        gear_file, sensor_arg, head_arg, scene_arg, roll, plan, flanks, plan_path=plan_path
+    )
+    return doc, plan, seconds
 
 
-def plan_document(gear_file, sensor_arg, head_arg, scene_arg, roll, plan: SweepPlan) -> dict:
-    """The plan document of a sweep plan (angles in degrees)."""
-    return {
+def mount_covers(gear, sensor, scene, mounts, flanks, area, rule, times) -> dict:
+    """Tooth 1's sweeps per flank side for every mount roll that can still be chosen.
+
+    The job keeps the mount whose plan leaves the fewest flanks unreachable,
+    then the fastest, then the first. The sides are covered one at a time
+    over all mounts, the mounts that have lost the fewest flanks so far
+    first; a mount that has already lost more flanks than a finished mount
+    loses in all cannot be chosen, and its remaining sides are not searched
+    (a proven prune: the choice is that of planning every mount in full,
+    tested). Returns ``{roll: {side: sweeps}}`` for the mounts not pruned.
+    """
+    sides = sorted({f for _, f in flanks}, reverse=True)
+    count = {s: sum(1 for _, f in flanks if f == s) for s in sides}
+    geoms: dict[float, dict[int, list]] = {roll: {} for roll in mounts}
+    pos = {roll: k for k, roll in enumerate(mounts)}
+
+    def lost(roll):
+        return sum(count[s] for s, g in geoms[roll].items() if not g)
+
+    best: int | None = None  # fewest flanks lost by a mount with every side covered
+    pruned = set()
+    for side in sides:
+        for roll in sorted(geoms, key=lambda r: (lost(r), pos[r])):
+            if roll in pruned:
+                continue
+            if best is not None and lost(roll) > best:
+                pruned.add(roll)
+                continue
+            geoms[roll][side] = side_cover(
+                gear, sensor, scene, mounts[roll], side, area, rule, times
+            )
+            if len(geoms[roll]) == len(sides):
+                best = lost(roll) if best is None else min(best, lost(roll))
+    return {roll: g for roll, g in geoms.items() if roll not in pruned}
+
+
+def plan_document(
+    gear_file, sensor_arg, head_arg, scene_arg, roll, plan: SweepPlan, flanks=None, plan_path=None
+) -> dict:
+    """The plan document of a sweep plan (angles in degrees).
+
+    The gear is recorded by reference (:func:`gearsight.io.sweep_plan_in.gear_file_record`):
+    ``gear_file``, relative to the folder of ``plan_path`` (the file the
+    document is written to; None: as given, for standard output), and
+    ``gear_file_sha256``, the SHA-256 of its bytes, which the readers check.
+
+    ``flanks`` (list of (tooth, flank)) is the selection planned, recorded as
+    ``"flanks"`` so that ``gearsight verify`` checks it (it may differ from the
+    gear file's ``[points]`` by the command line's ``--teeth`` and ``--flanks``).
+    """
+    doc = {
         "format": FORMAT,
         "version": 1,
         "gearsight": __version__,
-        "gear_file": str(gear_file.path),
+        **gear_file_record(gear_file.path, plan_path),
         "probe": sensor_arg,
         "head": head_arg,
         "scene": scene_arg,
@@ -128,6 +196,9 @@ def plan_document(gear_file, sensor_arg, head_arg, scene_arg, roll, plan: SweepP
             "head_changes": plan.head_changes,
         },
     }
+    if flanks is not None:
+        doc["flanks"] = [{"tooth": t, "flank": "right" if f > 0 else "left"} for t, f in flanks]
+    return doc
 
 
 def mounts_of(head: Head | None, index: IndexPositions) -> dict[float, IndexPositions]:

@@ -13,22 +13,26 @@ measures each line with the stripe windows of :mod:`gearsight.sight.stripe`
 and counts as violations: each empty cell of the density grid of a flank's
 evaluation area, each line whose sensor body fails the clearance, each
 sweep faster than its line spacing allows at the line rate, each line
-spacing above the cell height, and each flank of the gear file that is
-neither swept nor listed unreachable.
+spacing above the cell height, and each flank of the selection that is
+neither swept nor listed unreachable. The selection is the document's
+``flanks`` (what ``plan`` was asked for, ``--teeth`` and ``--flanks``
+included), or the gear file's ``[points]`` in a document without one.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from gearsight.errors import InputError
 from gearsight.geometry.frames import rotate_z
 from gearsight.geometry.points import inspection_points
-from gearsight.io.files import load_gear, load_sensor
+from gearsight.io.files import load_sensor
 from gearsight.io.scene_file import load_scene
+from gearsight.io.sweep_plan_in import load_plan_gear
 from gearsight.sight.line_sensor import LineSensor
 from gearsight.sight.scene import Scene
 from gearsight.sight.stripe import measure_stripes
@@ -59,8 +63,12 @@ def _grid(lengths, z, rb, area, cell_arc, cell_z):
     return occ
 
 
-def verify_sweeps(doc: dict) -> SweepCheck:
+def verify_sweeps(doc: dict, plan_path: str | Path | None = None) -> SweepCheck:
     """Check a line-scanner plan document; see the module docstring.
+
+    ``plan_path`` is the file the document was read from: the gear file is
+    found relative to its folder first and checked against the recorded
+    SHA-256 (:func:`gearsight.io.sweep_plan_in.load_plan_gear`).
 
     Raises
     ------
@@ -69,18 +77,20 @@ def verify_sweeps(doc: dict) -> SweepCheck:
         or of the wrong type.
     """
     try:
-        return _verify(doc)
+        return _verify(doc, plan_path)
+    except InputError:  # already one line naming its field (a ValueError too)
+        raise
     except (KeyError, TypeError, ValueError, IndexError) as e:
         raise InputError("plan", f"not a valid line-scan plan: {type(e).__name__}: {e}") from None
 
 
-def _verify(doc: dict) -> SweepCheck:
-    gf = load_gear(doc["gear_file"])
+def _verify(doc: dict, plan_path) -> SweepCheck:
+    gf = load_plan_gear(doc, plan_path)
     g = gf.gear
     sensor = load_sensor(doc["probe"])
     if not isinstance(sensor, LineSensor):
         raise InputError("probe", f"{doc['probe']!r} is not a line scanner ([sensor] kind)")
-    scene = Scene(g, sensor.probe, load_scene(doc["scene"]))
+    scene = Scene(g, sensor.probe, sensor.scene_spec(load_scene(doc["scene"])))
     out = SweepCheck()
     dens = doc["density"]
     area = (tuple(doc["area"]["roll_length_mm"]), tuple(doc["area"]["z_mm"]))
@@ -129,8 +139,11 @@ def _verify(doc: dict) -> SweepCheck:
         )
         key = (tooth, side)
         occupied[key] = occ if key not in occupied else occupied[key] | occ
-    pts = inspection_points(g, gf.points)
-    wanted = {(int(t), int(f)) for t, f in zip(pts.tooth, pts.flank, strict=True)}
+    if "flanks" in doc:  # the selection planned (the command line may override [points])
+        wanted = {(int(u["tooth"]), 1 if u["flank"] == "right" else -1) for u in doc["flanks"]}
+    else:
+        pts = inspection_points(g, gf.points)
+        wanted = {(int(t), int(f)) for t, f in zip(pts.tooth, pts.flank, strict=True)}
     listed = {(int(u["tooth"]), 1 if u["flank"] == "right" else -1) for u in doc["unreachable"]}
     for key in sorted(wanted, key=lambda x: (x[0], -x[1])):
         name = f"tooth {key[0]} {'right' if key[1] > 0 else 'left'}"

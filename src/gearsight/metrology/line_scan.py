@@ -49,7 +49,7 @@ from gearsight.metrology.deviations import (
     transverse_coordinates,
 )
 from gearsight.metrology.measured import MeasuredPoints
-from gearsight.metrology.simulate import ProbeErrorModel, range_errors
+from gearsight.metrology.simulate import ProbeErrorModel, range_errors, secant_roots
 from gearsight.metrology.traces import local_interpolation_weights
 from gearsight.sight.line_sensor import LineSensor, emitter_rays, ray_depth_range
 from gearsight.sight.probe import orientation_angles
@@ -128,6 +128,49 @@ def stripe_poses(
     )
 
 
+def sweep_stripe_poses(gear: Gear, sweeps) -> tuple[StripePoses, NDArray[np.int64]]:
+    """The stripe poses of planned sweeps, line by line in sweep order (gear frame).
+
+    Line l of a sweep has the planner's kinematics
+    (:func:`gearsight.planning.sweeps.line_poses`): table angle
+    ``omega_l = omega_0 - k (z_l - z_0)`` and machine-frame emitter
+    ``E_l = E_0 + (z_l - z_0) e_z``; in the gear frame ``E = R_z(-omega_l) E_l``
+    and likewise a and o.
+
+    Parameters
+    ----------
+    sweeps : sequence of gearsight.planning.sweeps.Sweep
+
+    Returns
+    -------
+    poses : StripePoses
+        All lines, P = sum of the sweeps' lines.
+    sweep : ndarray of int, shape (P,)
+        The sweep (0-based, in the given order) of each line.
+    """
+    from gearsight.planning.sweeps import line_poses
+
+    parts, owner = [], []
+    for k, s in enumerate(sweeps):
+        omega, _, e_m = line_poses(gear, s)
+        n = omega.size
+        parts.append(
+            (
+                rotate_z(e_m, -omega),
+                rotate_z(np.broadcast_to(np.asarray(s.a, dtype=float), (n, 3)), -omega),
+                rotate_z(np.broadcast_to(np.asarray(s.o, dtype=float), (n, 3)), -omega),
+                omega,
+                np.full(n, s.tooth, dtype=np.int64),
+                np.full(n, s.flank, dtype=np.int64),
+            )
+        )
+        owner.append(np.full(n, k, dtype=np.int64))
+    if not parts:
+        raise InputError("sweeps", "the plan has no sweep to simulate")
+    cols = [np.concatenate(c) for c in zip(*parts, strict=True)]
+    return StripePoses(*cols), np.concatenate(owner)
+
+
 @dataclass(frozen=True)
 class LineNoise:
     """The line scanner's errors: the point laser's model per ray, plus line-to-line noise.
@@ -183,8 +226,9 @@ def deviated_ray_hits(
     """Meet every ray of every pose with the deviated flank of the pose's tooth flank.
 
     The root of ``g(rho) = f(x(rho)) - delta(beta_0(rho), z_0(rho))`` (module
-    docstring) by the secant method from the ideal flank's meeting, the first
-    step with the slope ``(n . d) / cos(psi_b)``. A ray is kept when it meets
+    docstring) by the point laser's secant search
+    (:func:`gearsight.metrology.simulate.secant_roots`) from the ideal flank's
+    meeting, the first step with the slope ``(n . d) / cos(psi_b)``. A ray is kept when it meets
     the ideal flank in the depth of field and its deviated meeting has its foot
     on the flank (z in [0, F], roll in :func:`gearsight.sight.stripe.flank_roll_limits`)
     and its depth in the depth of field.
@@ -211,22 +255,9 @@ def deviated_ray_hits(
 
     n0 = flank_surface(gear, tk, fl, z0[ip, ir], roll0[ip, ir]).normal
     slope0 = np.sum(n0 * dd, axis=1) / cb
-    t_prev = rho0[ip, ir]
-    g_prev, _ = residual(t_prev)
-    t = t_prev - g_prev / slope0
-    slope = slope0.copy()
-    for _ in range(SECANT_STEPS):
-        g1, _ = residual(t)
-        dt = t - t_prev
-        with np.errstate(divide="ignore", invalid="ignore"):
-            sec = (g1 - g_prev) / dt
-        ok = (np.abs(dt) > 1e-12) & np.isfinite(sec) & (sec / slope0 > 0.5) & (sec / slope0 < 2)
-        slope = np.where(ok, sec, slope)
-        step = g1 / slope
-        t_prev, g_prev = t, g1
-        t = t - step
-        if not np.any(np.abs(step) > SECANT_TOLERANCE):
-            break
+    t, _ = secant_roots(
+        lambda x: residual(x)[0], rho0[ip, ir], slope0, SECANT_TOLERANCE, 1e-12, SECANT_STEPS
+    )
     g1, tc = residual(t)
     bad = ~np.isfinite(g1) | (np.abs(g1) > 1e-10)
     if np.any(bad):
@@ -314,6 +345,7 @@ def line_scan_cloud(
     noise: LineNoise = NOISE_FREE,
     seed: int = 0,
     region: bool = True,
+    mask: ArrayLike | None = None,
 ) -> LineScanCloud:
     """Simulate the point cloud of stripe poses on a gear with known deviations.
 
@@ -333,6 +365,10 @@ def line_scan_cloud(
         row, measured or not), so a point's draw does not depend on the others.
     region : bool
         Keep only the points whose (alpha, phi) lie in the probe's allowable region.
+    mask : array_like of bool, shape (P, n), optional
+        Rays that may give a point (e.g. those whose emitter and camera rays
+        are clear in the scene, :func:`gearsight.sight.stripe.measure_stripes`);
+        None: all. The draws do not depend on it.
 
     Returns
     -------
@@ -344,6 +380,8 @@ def line_scan_cloud(
     if region:
         with np.errstate(invalid="ignore"):
             keep &= sensor.probe.region.contains(hits.alpha, hits.phi)
+    if mask is not None:
+        keep &= np.asarray(mask, dtype=bool)
     ip, ir = np.nonzero(keep)
     rng = np.random.default_rng(seed)
     n_p, n_r = hits.rho.shape
@@ -552,4 +590,5 @@ __all__ = [
     "evaluate_cloud",
     "line_scan_cloud",
     "stripe_poses",
+    "sweep_stripe_poses",
 ]

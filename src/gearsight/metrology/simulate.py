@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -283,27 +284,9 @@ def beam_intersections(
 
     n_nom = flank_surface(gear, pm.tooth, pm.flank, pm.z, pm.roll).normal
     slope0 = np.sum(n_nom * a_g, axis=1) / cb
-    slope = slope0.copy()
-    t_prev = np.full(len(pm), pm.standoff)
-    g_prev, _ = residual(t_prev)
-    t1 = t_prev - g_prev / slope
-    active = np.ones(len(pm), dtype=bool)
-    it = 0
-    while it < 60:
-        it += 1
-        g1, _ = residual(t1)
-        dt = t1 - t_prev
-        with np.errstate(divide="ignore", invalid="ignore"):
-            sec = (g1 - g_prev) / dt
-        # the secant slope where it is trustworthy, else the chord slope (n . a) / cos(psi_b)
-        ok = (np.abs(dt) > 1e-9) & np.isfinite(sec) & (sec / slope0 > 0.5) & (sec / slope0 < 2.0)
-        slope = np.where(ok, sec, slope)
-        step = np.where(active, g1 / slope, 0.0)
-        t_prev, g_prev = t1, g1
-        t1 = t1 - step
-        active &= np.abs(step) >= tol
-        if not np.any(active):
-            break
+    t1, it = secant_roots(
+        lambda t: residual(t)[0], np.full(len(pm), pm.standoff), slope0, tol, dt_min=1e-9
+    )
     g1, _ = residual(t1)
     for j in np.nonzero(~np.isfinite(t1) | (np.abs(g1) > 1e-9))[0]:
         # near the base circle the roll grows like sqrt(t) and the secant can stall:
@@ -336,6 +319,63 @@ def beam_intersections(
     n_m = rotate_z(flank_surface(gear, pm.tooth, pm.flank, tc.z, tc.roll).normal, pm.table_angle)
     alpha, phi = orientation_angles(n_m, pm.a, pm.o)
     return Intersections(t1, pos_m, tc.roll, tc.z, delta, alpha, phi, it)
+
+
+def secant_roots(
+    residual: Callable[[NDArray], NDArray],
+    t0: NDArray,
+    slope0: NDArray,
+    tol: float,
+    dt_min: float,
+    max_steps: int = 60,
+) -> tuple[NDArray, int]:
+    """Roots of a residual along rays by the secant method, vectorised (mm).
+
+    The beam of :func:`beam_intersections` and the rays of a line scan
+    (:func:`gearsight.metrology.line_scan.deviated_ray_hits`) solve the same
+    equation, ``g(t) = f(x(t)) - delta(beta_0(t), z_0(t)) = 0`` along
+    ``x(t) = E + t d`` (module docstring); this is their common root search.
+    The first step uses ``slope0 = (n . d) / cos(psi_b)``; later steps the
+    secant slope where it is trustworthy (``|dt| > dt_min`` and within a
+    factor 2 of ``slope0``), else the last good slope. A ray stops when its
+    step falls below ``tol``.
+
+    Parameters
+    ----------
+    residual : callable
+        ``g(t)`` for all rays at once, shape (n,) to (n,).
+    t0, slope0 : ndarray, shape (n,)
+        Start and first slope.
+    tol, dt_min : float
+        Step tolerance and the least ``|dt|`` a secant slope is taken from (mm).
+
+    Returns
+    -------
+    t : ndarray, shape (n,)
+    iterations : int
+    """
+    slope = slope0.copy()
+    t_prev = np.asarray(t0, dtype=float)
+    g_prev = residual(t_prev)
+    t1 = t_prev - g_prev / slope
+    active = np.ones(t_prev.shape, dtype=bool)
+    it = 0
+    while it < max_steps:
+        it += 1
+        g1 = residual(t1)
+        dt = t1 - t_prev
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sec = (g1 - g_prev) / dt
+        # the secant slope where it is trustworthy, else the chord slope (n . a) / cos(psi_b)
+        ok = (np.abs(dt) > dt_min) & np.isfinite(sec) & (sec / slope0 > 0.5) & (sec / slope0 < 2)
+        slope = np.where(ok, sec, slope)
+        step = np.where(active, g1 / slope, 0.0)
+        t_prev, g_prev = t1, g1
+        t1 = t1 - step
+        active &= np.abs(step) >= tol
+        if not np.any(active):
+            break
+    return t1, it
 
 
 def _bracketed_root(residual, t0: float, half_range: float, tol: float) -> float:

@@ -195,7 +195,11 @@ def covered_cells(
 
 def _facing_omega(gear: Gear, flank: int, a: NDArray, z: float, roll: float) -> float:
     """Table angle that turns tooth 1's flank normal at (z, roll) onto -a in the x-y plane."""
-    n = flank_surface(gear, 1, flank, z, roll).normal
+    return _facing_omega_of(a, flank_surface(gear, 1, flank, z, roll).normal)
+
+
+def _facing_omega_of(a: NDArray, n: NDArray) -> float:
+    """:func:`_facing_omega` from tooth 1's flank normal n at table angle 0."""
     return math.atan2(-a[1], -a[0]) - math.atan2(n[1], n[0])
 
 
@@ -204,7 +208,31 @@ def _screen_indices(gear, flank, index: IndexPositions, z, roll, wide=False) -> 
 
     The narrow screening keeps :data:`MAX_INDICES` within :data:`SCREEN_INCIDENCE`
     and :data:`SCREEN_ALONG`; the wide one (``wide=True``) those of :data:`WIDE_SCREEN`.
+    The flank frame is evaluated once and the index positions are taken
+    together, with the elementwise operations of the per-position reference
+    :func:`_screen_indices_reference`; the two agree (tested on every mount
+    roll of the PH10-type head, both sides and the screened placements).
     """
+    count, inc_max, along_max = (
+        WIDE_SCREEN if wide else (MAX_INDICES, SCREEN_INCIDENCE, SCREEN_ALONG)
+    )
+    s = flank_surface(gear, 1, flank, z, roll)
+    a, o = index.a, index.o
+    # the table angle that faces each position, math.atan2 as in the reference
+    w = np.array([_facing_omega_of(a[i], s.normal) for i in range(a.shape[0])])
+    n = rotate_z(s.normal[None, :], w)
+    tp = rotate_z(s.t_psi[None, :], w)
+    st = stripe_direction(a, o)
+    # dot products summed left to right, as ``u @ v`` of the reference sums three terms
+    cos_inc = -(n[:, 0] * a[:, 0] + n[:, 1] * a[:, 1] + n[:, 2] * a[:, 2])
+    along = np.abs(st[:, 0] * tp[:, 0] + st[:, 1] * tp[:, 1] + st[:, 2] * tp[:, 2])
+    ok = (cos_inc > math.cos(inc_max)) & (along < along_max)
+    keep = sorted((float(along[i]), float(-cos_inc[i]), int(i)) for i in np.nonzero(ok)[0])
+    return [i for _, _, i in keep[:count]]
+
+
+def _screen_indices_reference(gear, flank, index: IndexPositions, z, roll, wide=False):
+    """:func:`_screen_indices` position by position, the flank frame evaluated for each."""
     count, inc_max, along_max = (
         WIDE_SCREEN if wide else (MAX_INDICES, SCREEN_INCIDENCE, SCREEN_ALONG)
     )
@@ -269,6 +297,7 @@ def plan_sweeps(
     area: EvaluationArea,
     rule: DensityRule | None = None,
     times: MachineTimes | None = None,
+    geom: dict[int, list[tuple]] | None = None,
 ) -> SweepPlan:
     """Plan one helix sweep per flank that covers its evaluation area at the density.
 
@@ -284,6 +313,10 @@ def plan_sweeps(
     area : EvaluationArea
     rule : DensityRule, optional
     times : MachineTimes, optional
+    geom : dict of int to list, optional
+        Tooth 1's sweeps per flank side already found by :func:`side_cover`
+        with the same arguments (an empty list: none covers the side); the
+        sides missing are found here.
 
     Returns
     -------
@@ -295,31 +328,11 @@ def plan_sweeps(
     z0, z1 = area.z
     spacing = SPACING_SHARE * rule.cell_z
     speed = sweep_speed(gear, sensor, spacing, times)
-    coarse = replace(sensor, points_per_line=(sensor.points_per_line - 1) // SCREEN_STRIDE + 1)
-    z_mid = 0.5 * (z0 + z1)
-    geom: dict[int, list[tuple]] = {}
+    if geom is None:
+        geom = {}
     for side in sorted({f for _, f in flanks}, reverse=True):
-        for wide in (False, True):  # the wide screening only where the narrow one fails
-            cands, cols = _screen(
-                gear,
-                coarse,
-                scene,
-                index,
-                side,
-                area,
-                rule,
-                spacing,
-                speed,
-                times,
-                retract,
-                z_mid,
-                wide,
-            )
-            geom[side] = _full_cover(
-                gear, sensor, scene, side, cands, cols, area, rule, spacing, speed, times, retract
-            )
-            if geom[side]:
-                break
+        if side not in geom:
+            geom[side] = side_cover(gear, sensor, scene, index, side, area, rule, times)
     sweeps, unreachable = [], []
     for tooth, side in flanks:
         if not geom[side]:
@@ -347,6 +360,53 @@ def plan_sweeps(
         baseline_time=base,
         head_changes=changes,
     )
+
+
+def side_cover(
+    gear: Gear,
+    sensor: LineSensor,
+    scene: Scene,
+    index: IndexPositions,
+    side: int,
+    area: EvaluationArea,
+    rule: DensityRule | None = None,
+    times: MachineTimes | None = None,
+) -> list[tuple]:
+    """Tooth 1's sweeps that cover one flank side, as (index, a, o, omega, roll, z0, z1).
+
+    The narrow screening first, the wide one where it finds no cover
+    (``docs/line-scanner.md``); an empty list when neither does.
+    """
+    rule = rule or DensityRule()
+    times = times or MachineTimes()
+    retract = scene.spec.check.retract
+    z0, z1 = area.z
+    spacing = SPACING_SHARE * rule.cell_z
+    speed = sweep_speed(gear, sensor, spacing, times)
+    coarse = replace(sensor, points_per_line=(sensor.points_per_line - 1) // SCREEN_STRIDE + 1)
+    z_mid = 0.5 * (z0 + z1)
+    for wide in (False, True):  # the wide screening only where the narrow one fails
+        cands, cols = _screen(
+            gear,
+            coarse,
+            scene,
+            index,
+            side,
+            area,
+            rule,
+            spacing,
+            speed,
+            times,
+            retract,
+            z_mid,
+            wide,
+        )
+        found = _full_cover(
+            gear, sensor, scene, side, cands, cols, area, rule, spacing, speed, times, retract
+        )
+        if found:
+            return found
+    return []
 
 
 def _screen(

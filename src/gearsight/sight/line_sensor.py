@@ -23,6 +23,9 @@ reuses with the same meaning (``docs/line-scanner.md``):
   triangulation angle): the
   point laser's lens position (``docs/conventions.md``), so the camera ray
   from the stripe's middle point at the standoff has direction ``C_o o - a``;
+* the **housing** (:class:`Housing`, optional) is the scanner's body: a box
+  larger than the point laser's, in the scene's place of the probe body
+  (:func:`scene_with_housing`);
 * the **allowable region per stripe point** is the point laser's region
   (section 6 of Smith & Zheng 2001, eqs 32-36) evaluated with the ray's own
   direction ``d_j`` as the approach vector and ``o`` as the orientation
@@ -35,12 +38,13 @@ given in (the callers use the gear frame). Lengths in mm, angles in rad.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gearsight.sight.probe import Probe, orientation_angles
+from gearsight.sight.scene_spec import SceneSpec
 
 #: Most rays per stripe the reader accepts (real scanners have up to a few thousand).
 MAX_POINTS_PER_LINE = 100_000
@@ -156,6 +160,44 @@ def ray_orientation_angles(
 
 
 @dataclass(frozen=True)
+class Housing:
+    """The line scanner's housing: a box in the place of the scene's probe body (mm).
+
+    In the probe frame of :class:`gearsight.sight.scene_parts.ProbeGeometry`
+    (``e1 = o``, ``e2 = -a x o = -s``, ``e3 = -a``) the box spans
+    ``[-margin, baseline + margin] x [-width/2, width/2] x [0, length]``: its
+    front face holds the emitter (the reference point) and the camera window,
+    its width runs along the stripe (the fan's exit window), and it reaches
+    ``length`` back from the front face to the extension bar of the scene.
+
+    Attributes
+    ----------
+    width : float
+        Along the stripe direction s (mm).
+    margin : float
+        Beyond the emitter and the camera along o (mm).
+    length : float
+        From the front face back along -a (mm).
+    """
+
+    width: float
+    margin: float
+    length: float
+
+
+def scene_with_housing(spec: SceneSpec, housing: Housing | None) -> SceneSpec:
+    """The scene with the line scanner's housing as its probe body (unchanged for None).
+
+    The scene's extension bar, head, quill and ram stay; only the box of the
+    probe body takes the housing's width, margin and length.
+    """
+    if housing is None:
+        return spec
+    body = replace(spec.body, width=housing.width, margin=housing.margin, length=housing.length)
+    return replace(spec, body=body)
+
+
+@dataclass(frozen=True)
 class LineSensor:
     """A laser line scanner built on a point-laser probe's parameters.
 
@@ -173,6 +215,9 @@ class LineSensor:
     line_rate : float
         Stripes per second (Hz).
     name, source : str
+    housing : Housing or None
+        The scanner's body for the scene's clearance checks; None keeps the
+        scene file's probe body (the point laser's box).
     """
 
     probe: Probe
@@ -181,6 +226,11 @@ class LineSensor:
     line_rate: float
     name: str = ""
     source: str = ""
+    housing: Housing | None = None
+
+    def scene_spec(self, spec: SceneSpec) -> SceneSpec:
+        """The scene this sensor is checked in: ``spec`` with the housing as its body."""
+        return scene_with_housing(spec, self.housing)
 
     @property
     def standoff(self) -> float:

@@ -316,6 +316,16 @@ class Scene(SceneClearance):
         """
         self._reserved = self._reserved | self.needed_sectors(p0, p1)
 
+    def reserve_all_sectors(self) -> None:
+        """Put every tooth sector into the next Embree scene (none is built).
+
+        For a job whose segments reach most of the gear: one scene of the whole
+        mesh costs less than the rebuilds as the sectors needed grow. The
+        answers are the same (a segment meets no triangle of a sector outside
+        :meth:`needed_sectors`).
+        """
+        self._reserved = frozenset(range(self.gear.teeth))
+
     def _build_ray_scene(self, need: frozenset[int]) -> None:
         """Build the Embree scene with the sectors needed, reserved and held so far.
 

@@ -75,6 +75,130 @@ def _residual(gear: Gear, tooth, flank, p: NDArray) -> tuple[NDArray, NDArray]:
     return f, roll
 
 
+#: Margin (mm) by which a ray's range must miss the flank's radii or z to be left out.
+PRUNE_MARGIN = 1e-6
+
+
+def _may_meet_flank(gear: Gear, e: NDArray, d: NDArray, lo: NDArray, hi: NDArray) -> NDArray:
+    """Whether each ray's range [lo, hi] may hold a point of the flank, shape (P, n).
+
+    A meeting that :func:`ray_flank_hits` keeps has z in [0, F] and a radius
+    in ``[r_b sqrt(1 + roll_lo^2), r_b sqrt(1 + roll_hi^2)]`` (the roll limits
+    of :func:`flank_roll_limits`). Along the ray ``x(rho) = e + rho d`` the z is
+    linear and the squared radius a convex quadratic in rho, so their ranges
+    over [lo, hi] are exact; a ray whose range misses either by more than
+    :data:`PRUNE_MARGIN` (far above the rounding of the root's position) has no
+    meeting to keep. (P, 3) emitters, (P, n, 3) rays, (P, n) ranges.
+    """
+    r_lo, r_hi = flank_roll_limits(gear)
+    rb = gear.base_radius
+    big, small = rb * math.hypot(1.0, r_hi), rb * math.hypot(1.0, r_lo)
+    ex, ey, ez = (e[:, None, k] for k in range(3))
+    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+    za, zb = ez + lo * dz, ez + hi * dz
+    z_ok = (np.maximum(za, zb) >= -PRUNE_MARGIN) & (
+        np.minimum(za, zb) <= gear.face_width + PRUNE_MARGIN
+    )
+    qa = dx * dx + dy * dy
+    qb = ex * dx + ey * dy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        star = np.clip(np.where(qa > 0, -qb / qa, lo), lo, hi)
+
+    def rad(t):
+        return np.hypot(ex + t * dx, ey + t * dy)
+
+    r_max = np.maximum(rad(lo), rad(hi))
+    r_min = np.minimum(np.minimum(rad(lo), rad(hi)), rad(star))
+    r_ok = (r_max >= small - PRUNE_MARGIN) & (r_min <= big + PRUNE_MARGIN)
+    return z_ok & r_ok
+
+
+#: Stride of the screening nodes on the bracketing grid (:func:`_screened_brackets`).
+SCREEN_STRIDE = 8
+#: Relative and absolute margins (rad) of the no-root proof, far above the residual's rounding.
+SCREEN_REL, SCREEN_ABS = 1e-9, 1e-12
+
+
+def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb) -> NDArray:
+    """Whether |residual| > 0 is proven on each ray interval [ra, rb_]; arrays broadcast together.
+
+    Along the ray x(rho) = e + rho d the residual's modulus ``|f|`` (the
+    distance of ``polar angle - theta(r, z)`` from the nearest multiple of
+    2 pi) is Lipschitz in rho with constant
+
+        L = |d_xy| (1 + beta_max) / r_min + |k| |d_z|,
+
+    r_min, r_max the least and greatest radius on the interval (exact: r^2 is a
+    convex quadratic in rho), ``beta_max = sqrt(r_max^2 / r_b^2 - 1)`` (0 inside
+    the base circle): the polar angle moves at most ``|d_xy| / r`` per mm, the
+    flank's ``theta = tooth angle + k z - Gamma (beta_o - beta + atan beta)``
+    at ``d theta / d r = beta / r`` (0 inside the base circle, where beta is
+    taken 0) and ``d theta / d z = k`` (the twist rate). So ``|fa| + |fb| >
+    L (rb_ - ra)`` means f has no zero on the interval. A bracket of
+    :func:`ray_flank_hits` (a sign change with both |f| < 1, or f = 0 at its
+    start) inside the interval then needs f to pass through +-pi between two
+    grid nodes, a change of |f| of at least 2 (pi - 1) > 4; ``L (rb_ - ra) < 4``
+    rules that out too. Both tests carry the margins :data:`SCREEN_REL`,
+    :data:`SCREEN_ABS`; an interval with NaN or r_min = 0 is never proven.
+    """
+    ex, ey = e[..., 0], e[..., 1]
+    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+    qa = dx * dx + dy * dy
+    qb = ex * dx + ey * dy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        star = np.clip(np.where(qa > 0, -qb / qa, ra), ra, rb_)
+
+        def rad(t):
+            return np.hypot(ex + t * dx, ey + t * dy)
+
+        r1, r2, r3 = rad(ra), rad(rb_), rad(star)
+        r_min = np.minimum(np.minimum(r1, r2), r3)
+        r_max = np.maximum(r1, r2)
+        beta = np.sqrt(np.maximum((r_max / gear.base_radius) ** 2 - 1.0, 0.0))
+        lip = np.sqrt(qa) * (1.0 + beta) / r_min + abs(gear.twist_rate) * np.abs(dz)
+        span = lip * (rb_ - ra) * (1.0 + SCREEN_REL) + SCREEN_ABS
+        return (np.abs(fa) + np.abs(fb) > span) & (span < 4.0) & (r_min > 0)
+
+
+def _screened_brackets(gear: Gear, tk, fl, e, d, rho, stride: int):
+    """The brackets of :func:`ray_flank_hits` on its grid, the residual taken where it may matter.
+
+    ``rho`` (P, n, m) is the sorted grid of :func:`ray_flank_hits`, ``e`` (P, 1,
+    1, 3), ``d`` (P, n, 1, 3), ``tk``, ``fl`` (P, 1, 1). The residual is taken
+    on every ``stride``-th node and the last; between two such nodes whose
+    interval :func:`_no_root_between` proves free of zeros no bracket can lie,
+    and elsewhere it is taken on every node of the interval by the same
+    elementwise operations as on the full grid, so every value taken is the
+    full grid's bit for bit and the brackets are the same.
+
+    Returns
+    -------
+    ip, ir, ik : ndarray of int, shape (K,)
+        Pose, ray and grid step of each bracket ``[rho[ip, ir, ik], rho[ip, ir, ik + 1]]``,
+        in ascending order of (ip, ir, ik) as ``np.nonzero`` of the full grid's.
+    fa : ndarray, shape (K,)
+        The residual at each bracket's start.
+    """
+    m = rho.shape[-1]
+    cidx = np.unique(np.r_[np.arange(0, m, stride), m - 1])
+    rc = rho[..., cidx]
+    fc, _ = _residual(gear, tk, fl, e + rc[..., None] * d)
+    proven = _no_root_between(gear, e, d, rc[..., :-1], rc[..., 1:], fc[..., :-1], fc[..., 1:])
+    up, ur, uj = np.nonzero(~proven)
+    start = cidx[uj]
+    node = start[:, None] + np.arange(stride + 1)  # (U, stride + 1)
+    valid = node[:, 1:] <= cidx[uj + 1][:, None]  # the intervals inside the screening interval
+    rr = rho[up[:, None], ur[:, None], np.minimum(node, m - 1)]
+    p = e[up, 0, 0][:, None, :] + rr[..., None] * d[up, ur, 0][:, None, :]
+    f, _ = _residual(gear, tk[up, 0, 0][:, None], fl[up, 0, 0][:, None], p)
+    fa, fb = f[:, :-1], f[:, 1:]
+    with np.errstate(invalid="ignore"):
+        cand = (np.sign(fa) != np.sign(fb)) & (np.abs(fa) < 1.0) & (np.abs(fb) < 1.0)
+    cand |= fa == 0.0
+    ci, ck = np.nonzero(cand & valid)
+    return up[ci], ur[ci], start[ci] + ck, fa[ci, ck]
+
+
 def ray_flank_hits(
     gear: Gear,
     tooth: ArrayLike,
@@ -84,6 +208,8 @@ def ray_flank_hits(
     rho_near: ArrayLike,
     rho_far: ArrayLike,
     steps: int = BRACKET_STEPS,
+    prune: bool = True,
+    coarse: int | None = SCREEN_STRIDE,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """First meeting of each ray with a tooth flank inside a range of rho.
 
@@ -100,6 +226,20 @@ def ray_flank_hits(
         Range along each ray to search (mm), the depth of field.
     steps : int
         Bracketing grid steps.
+    prune : bool
+        Leave out, before the bracketing, the rays whose range cannot meet the
+        flank (:func:`_may_meet_flank`); every other ray goes through the very
+        same operations, so the result is the same bit for bit as with
+        ``prune=False`` (tested), in less time.
+    coarse : int or None
+        Evaluate the residual on every ``coarse``-th grid node first and on the
+        nodes between two of them only where :func:`_no_root_between` cannot
+        prove that no bracket lies there (:func:`_screened_brackets`);
+        ``None`` (or 1) evaluates every node and bisects every bracket, the
+        reference; otherwise a bracket whose z or radius range misses the
+        flank's (:func:`_may_meet_flank` on the bracket) is not bisected, its
+        root being one that is not kept. The result is the same bit for bit
+        (tested).
 
     Returns
     -------
@@ -109,6 +249,33 @@ def ray_flank_hits(
     z, roll : ndarray, shape (P, n)
         The flank coordinates of the meeting (mm, rad); NaN with rho.
     """
+    if prune:
+        e0 = np.asarray(emitter, dtype=float)
+        d0 = np.asarray(rays, dtype=float)
+        n_p, n_r = d0.shape[0], d0.shape[1]
+        lo0 = np.broadcast_to(np.asarray(rho_near, dtype=float), (n_p, n_r))
+        hi0 = np.broadcast_to(np.asarray(rho_far, dtype=float), (n_p, n_r))
+        ip, ir = np.nonzero(_may_meet_flank(gear, e0, d0, lo0, hi0))
+        out = np.full((3, n_p, n_r), np.nan)
+        if ip.size:
+            # every ray left is a pose of its own: the operations are elementwise
+            t_ = np.broadcast_to(np.asarray(tooth), (n_p,))[ip]
+            f_ = np.broadcast_to(np.asarray(flank), (n_p,))[ip]
+            res = ray_flank_hits(
+                gear,
+                t_,
+                f_,
+                e0[ip],
+                d0[ip, ir][:, None, :],
+                lo0[ip, ir][:, None],
+                hi0[ip, ir][:, None],
+                steps,
+                prune=False,
+                coarse=coarse,
+            )
+            for k in range(3):
+                out[k, ip, ir] = res[k][:, 0]
+        return out[0], out[1], out[2]
     e = np.asarray(emitter, dtype=float)[:, None, None, :]
     d = np.asarray(rays, dtype=float)[:, :, None, :]
     n_p, n_r = d.shape[0], d.shape[1]
@@ -128,17 +295,27 @@ def ray_flank_hits(
         cross = np.concatenate([(-qb - sq) / qa, (-qb + sq) / qa], axis=-1)
     cross = np.clip(np.where(np.isfinite(cross), cross, lo), lo, hi)
     rho = np.sort(np.concatenate([lo + (hi - lo) * t, cross], axis=-1), axis=-1)
-    f, _ = _residual(gear, tk, fl, e + rho[..., None] * d)
-    fa, fb = f[..., :-1], f[..., 1:]
-    with np.errstate(invalid="ignore"):
-        cand = (np.sign(fa) != np.sign(fb)) & (np.abs(fa) < 1.0) & (np.abs(fb) < 1.0)
-    cand |= fa == 0.0
+    if coarse is None or coarse < 2:
+        f, _ = _residual(gear, tk, fl, e + rho[..., None] * d)
+        fa, fb = f[..., :-1], f[..., 1:]
+        with np.errstate(invalid="ignore"):
+            cand = (np.sign(fa) != np.sign(fb)) & (np.abs(fa) < 1.0) & (np.abs(fb) < 1.0)
+        cand |= fa == 0.0
+        ip, ir, ik = np.nonzero(cand)
+        f_start = fa[ip, ir, ik]
+    else:
+        ip, ir, ik, f_start = _screened_brackets(gear, tk, fl, e, d, rho, coarse)
     # bisect the candidate brackets only (one or two per ray)
-    ip, ir, ik = np.nonzero(cand)
     a, b = rho[ip, ir, ik], rho[ip, ir, ik + 1]
     e1, d1 = e[ip, 0, 0], d[ip, ir, 0]
     t1, f1 = np.asarray(tooth)[ip], np.asarray(flank)[ip]
-    sa = np.sign(fa[ip, ir, ik])
+    sa = np.sign(f_start)
+    if coarse is not None and coarse >= 2 and ip.size:
+        # a bracket whose z or radius range misses the flank's holds no root that is
+        # kept below (its root lies in the bracket): it is not bisected
+        keep = _may_meet_flank(gear, e1, d1[:, None], a[:, None], b[:, None])[:, 0]
+        ip, ir, ik, a, b = ip[keep], ir[keep], ik[keep], a[keep], b[keep]
+        e1, d1, t1, f1, sa = e1[keep], d1[keep], t1[keep], f1[keep], sa[keep]
     for _ in range(BISECT_STEPS):
         m = 0.5 * (a + b)
         fm, _ = _residual(gear, t1, f1, e1 + m[:, None] * d1)

@@ -20,7 +20,9 @@ def register(subparsers) -> None:
     )
     s.add_argument("gear", help="gear TOML file")
     s.add_argument(
-        "measured", help="measured-points CSV file, or DMIS results (.dmo, docs/dmis.md)"
+        "measured",
+        help="measured-points CSV file, DMIS results (.dmo, docs/dmis.md), or a line-scan "
+        "cloud CSV (gearsight simulate on a line-scan plan; docs/formats.md)",
     )
     s.add_argument(
         "--active-range",

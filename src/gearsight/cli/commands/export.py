@@ -75,6 +75,11 @@ def cmd_export(args: argparse.Namespace) -> int:
         )
     if args.qif and not args.qif.lower().endswith(".qif"):
         raise InputError("--qif", f"give a .qif file name, not {args.qif!r}")
+    from gearsight.io.schema import read_json
+    from gearsight.io.sweep_plan_in import is_sweep_plan
+
+    if is_sweep_plan(read_json(args.plan, "plan")):
+        return _export_sweeps(args)
     if not args.dmis:
         from gearsight.outputs.qif import qif_plan
 
@@ -137,6 +142,86 @@ def cmd_export(args: argparse.Namespace) -> int:
         print(
             f"gearsight: plan incomplete: {program.unreachable} point(s) unreachable "
             "are not in the program (listed as comments)",
+            file=sys.stderr,
+        )
+        if not args.allow_partial:
+            return EXIT_INCOMPLETE
+    return 0
+
+
+def _export_sweeps(args: argparse.Namespace) -> int:
+    """``gearsight export`` of a line-scan plan: the sweep program (``docs/dmis.md``)."""
+    from gearsight.errors import InputError
+    from gearsight.io.files import load_sensor
+    from gearsight.io.output import atomic_write
+    from gearsight.io.scene_file import load_scene
+    from gearsight.io.sweep_plan_in import load_plan_gear, load_sweep_plan
+    from gearsight.outputs.dmis import DMIS_EXTENSIONS, get_dialect
+    from gearsight.outputs.dmis.sweeps import (
+        SweepExportOptions,
+        build_sweep_program,
+        check_sweep_syntax,
+    )
+    from gearsight.sight.line_sensor import LineSensor
+
+    if args.dmis:
+        suffix = Path(args.dmis).suffix
+        if suffix.lower() not in DMIS_EXTENSIONS:
+            raise InputError(
+                "--dmis", f"unsupported extension {suffix or '(none)'!r} of {args.dmis}; "
+                f"use {', '.join(DMIS_EXTENSIONS)}",
+            )  # fmt: skip
+    passes = _passes(args.alignment_passes) if args.alignment_passes is not None else 0
+    if passes != 0:
+        raise InputError(
+            "--alignment-passes", "a line-scan program has no alignment block: give 0 or leave "
+            "it out (align the gear with a point program first)",
+        )  # fmt: skip
+    dialect = get_dialect(args.dialect)
+    if args.table_sign is not None:
+        dialect = dataclasses.replace(dialect, table_sign=1 if args.table_sign == "ccw" else -1)
+    doc = load_sweep_plan(args.plan)
+
+    def scene_retract(name: str) -> float:
+        return float(load_scene(name).check.retract)
+
+    gf = load_plan_gear(doc, args.plan)
+    sensor = load_sensor(doc["probe"])
+    if not isinstance(sensor, LineSensor):
+        raise InputError("probe", f"{doc['probe']!r} of the plan is not a line scanner")
+    options = SweepExportOptions(
+        approach_mm=_distance(args.approach, "--approach"),
+        retract_mm=_distance(args.retract, "--retract"),
+        clearance_mm=_distance(
+            args.clearance if args.clearance is not None else str(scene_retract(doc["scene"])),
+            "--clearance",
+        ),
+    )  # fmt: skip
+    texts = []
+    if args.dmis:
+        program = build_sweep_program(doc, sensor, dialect, options, gf.gear)
+        problems = check_sweep_syntax(program.text)
+        if problems:  # a writer bug, not a user mistake: never write such a program
+            raise RuntimeError("the DMIS writer produced an invalid program: " + problems[0])
+        texts.append((args.dmis, program.text))
+    if args.qif:
+        from gearsight.outputs.qif_sweeps import qif_sweep_plan
+
+        texts.append((args.qif, qif_sweep_plan(doc, sensor, gf.gear)))
+    for path, text in texts:
+        atomic_write(path, text)
+    if args.dmis:
+        print(
+            f"wrote {args.dmis}: {program.lines} lines, {program.size} bytes; "
+            f"{program.sweeps} sweeps, {program.sensors} sensor(s), "
+            f"{program.table_moves} table move(s), dialect {dialect.name}"
+        )
+    if args.qif:
+        print(f"wrote {args.qif}")
+    if doc.get("unreachable"):
+        print(
+            f"gearsight: plan incomplete: {len(doc['unreachable'])} flank(s) unreachable are "
+            "not in the program (listed as comments)",
             file=sys.stderr,
         )
         if not args.allow_partial:

@@ -30,6 +30,16 @@ def cmd_report(args: argparse.Namespace) -> int:
         raise InputError("-o", f"the report is an HTML file (.html), not {out.name!r}")
     if out.resolve() == Path(args.plan).resolve():
         raise InputError("-o", "would overwrite the plan file")
+    from gearsight.io.schema import read_json
+    from gearsight.io.sweep_plan_in import is_sweep_plan
+
+    if is_sweep_plan(read_json(args.plan, "plan")):  # a line-scan plan: stripes and sweeps
+        if args.probe is not None:
+            raise InputError("--probe", "a line-scan report uses the plan's own line scanner")
+        from gearsight.outputs.report.sweeps import write_sweep_report
+
+        write_sweep_report(args.plan, out)
+        return 0
     probe = None
     if args.probe is not None:
         from gearsight.io.files import load_probe

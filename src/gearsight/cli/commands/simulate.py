@@ -11,11 +11,12 @@ def register(subparsers) -> None:
     """Add the ``simulate`` subcommand."""
     s = subparsers.add_parser(
         "simulate",
-        help="simulate a plan's PLT measurements of a gear with known deviations (CSV)",
+        help="simulate a plan's measurements of a gear with known deviations (CSV)",
         description=(
             "Intersect every planned laser beam with the deviated flank and report the "
             "measured point in machine coordinates, with the probe error model of the "
-            "deviations file. Formats: docs/evaluation.md."
+            "deviations file. Formats: docs/evaluation.md. A line-scan plan gives the point "
+            "cloud of its sweeps (docs/formats.md, 'Line-scan cloud CSV')."
         ),
     )
     s.add_argument("plan", help="plan JSON file (gearsight plan -o PLAN.json)")
@@ -33,7 +34,19 @@ def register(subparsers) -> None:
         metavar="N",
         help="also write an N-point axial helix scan of every measured tooth flank (default 0)",
     )
-    s.add_argument("-o", "--output", help="measured-points CSV file; stdout if omitted")
+    s.add_argument(
+        "--line-noise",
+        type=float,
+        default=None,
+        metavar="UM",
+        help="line-scan plans: line-to-line noise, one sigma along the rays (um; default 0.3, "
+        "assumed; --no-probe-error sets it to 0)",
+    )
+    s.add_argument(
+        "-o",
+        "--output",
+        help="measured-points CSV file (a line-scan plan: the cloud CSV); stdout if omitted",
+    )
     s.add_argument(
         "--dmis-output",
         metavar="F",
@@ -60,6 +73,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     if args.output is not None and Path(args.output).suffix.lower() != ".csv":
         raise InputError("-o", f"simulate writes CSV; give a .csv file name, not {args.output!r}")
+    from gearsight.io.schema import read_json
+    from gearsight.io.sweep_plan_in import is_sweep_plan
+
+    if is_sweep_plan(read_json(args.plan, "plan")):
+        return _simulate_sweeps(args)
+    if args.line_noise is not None:
+        raise InputError("--line-noise", "is for line-scan plans only")
     if args.helix_scans < 0 or args.helix_scans in (1, 2):
         raise InputError("--helix-scans", f"must be 0 or at least 3, got {args.helix_scans}")
     if args.dmis_output is not None:
@@ -92,4 +112,33 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         sys.stdout.write(text)
     else:
         atomic_write(args.output, text)
+    return 0
+
+
+def _simulate_sweeps(args: argparse.Namespace) -> int:
+    """``gearsight simulate`` on a line-scan plan: the cloud CSV (``docs/formats.md``)."""
+    from gearsight.errors import InputError
+    from gearsight.io.output import atomic_write
+    from gearsight.jobs.line_measurement import simulate_sweep_plan
+
+    for opt, bad in (
+        ("--dmis-output", args.dmis_output is not None),
+        ("--helix-scans", args.helix_scans != 0),
+        ("--gear-rotation", args.gear_rotation != 0.0),
+    ):
+        if bad:
+            raise InputError(opt, "is for point-laser plans; a line-scan plan gives a cloud")
+    sigma = None if args.line_noise is None else args.line_noise * 1e-3
+    text, cloud, doc = simulate_sweep_plan(
+        args.plan, args.deviations, args.seed, not args.no_probe_error, sigma
+    )
+    if args.output is None:
+        sys.stdout.write(text)
+    else:
+        atomic_write(args.output, text)
+        print(
+            f"wrote {args.output}: {len(cloud)} points from {len(doc['sweeps'])} sweep(s), "
+            f"{sum(s['lines'] for s in doc['sweeps'])} lines",
+            file=sys.stderr,
+        )
     return 0

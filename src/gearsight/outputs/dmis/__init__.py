@@ -3,8 +3,8 @@
 Modules: :mod:`.text` (formatting and the lexical rules), :mod:`.dialect`
 (the statement table and the dialects), :mod:`.writer` (:func:`build_program`),
 :mod:`.reader` (:func:`check_syntax`, :func:`parse_program`), :mod:`.results`
-(the results file of a simulated run). This package re-exports their public
-names.
+(the results file of a simulated run), :mod:`.sweeps` (programs of line-scan
+sweep plans). This package re-exports their public names.
 
 :func:`build_program` turns a validated plan document (``gearsight.io.plan_in``)
 into a complete DMIS 5.x program: header, the rotary-table definition, sensor
@@ -60,6 +60,14 @@ from gearsight.outputs.dmis.reader import (
     parse_program,
 )
 from gearsight.outputs.dmis.results import RESULT_DECIMALS, results_text, simulated_results
+from gearsight.outputs.dmis.sweeps import (
+    SWEEP_STATEMENTS,
+    ParsedSweep,
+    SweepProgram,
+    build_sweep_program,
+    check_sweep_syntax,
+    parse_sweep_program,
+)
 from gearsight.outputs.dmis.text import (
     ANGLE_DECIMALS,
     COMMENT,
@@ -87,6 +95,12 @@ from gearsight.outputs.dmis.writer import (
 )
 
 __all__ = [
+    "SWEEP_STATEMENTS",
+    "ParsedSweep",
+    "SweepProgram",
+    "build_sweep_program",
+    "check_sweep_syntax",
+    "parse_sweep_program",
     "ANGLE_DECIMALS", "COMMENT", "DEFAULT_DIALECT", "DIALECTS", "DMIS_EXTENSIONS",
     "KIND_FIELDS", "LABEL_MAX", "LENGTH_DECIMALS", "LINE_MAX", "PCDMIS_DIALECT",
     "STATEMENTS", "STATEMENT_MAX", "TITLE_MAX", "VECTOR_DECIMALS", "Dialect",

@@ -219,6 +219,8 @@ _FIELD_PATTERNS = {
     **{f: r"[A-Za-z0-9_]+" for f in LABEL_FIELDS},
     "title": r"[^'$]*",
     "version": r"\d{2}\.\d{1,2}",
+    "table": r"[A-Za-z0-9_]+",  # the table label of the sweep forms (outputs/dmis/sweeps.py)
+    "lines": r"\d+",
 }
 _MAJOR = re.compile(r"^(?:[A-Z]{1,2}\([A-Za-z0-9_]*\)=)?([A-Z]{2,6})(?:/|$)")
 _LABELS = re.compile(r"\b[A-Z]{1,2}\(([^)]*)\)")

@@ -41,6 +41,9 @@ def check_syntax(text: str, dialect: Dialect = DEFAULT_DIALECT) -> list[str]:
     - every measured or constructed feature reported by an ``OUTPUT``, none
       reported before it was measured.
 
+    A line-scan sweep program (one with ``MEAS/GSURF``) is checked by
+    :func:`gearsight.outputs.dmis.sweeps.check_sweep_syntax` instead.
+
     Parameters
     ----------
     text : str
@@ -53,6 +56,10 @@ def check_syntax(text: str, dialect: Dialect = DEFAULT_DIALECT) -> list[str]:
     list of str
     """
     stmts, problems = statements(text)
+    if any(st.startswith("MEAS/GSURF,") for _, st in stmts):  # a line-scan sweep program
+        from gearsight.outputs.dmis.sweeps import check_sweep_syntax
+
+        return check_sweep_syntax(text)
     hits = [(n, st, None if st.startswith(COMMENT) else dialect.match(st)) for n, st in stmts]
     # features the alignment constructs from: measured before the plan, never output alone
     alignment = {

@@ -4,7 +4,8 @@
 records that agree with their A/B, labels of at most 16 characters) and
 writes the header, the rotary-table and sensor definitions, the recall of the
 calibrated sensors, the alignment passes, and one measurement block and one
-``OUTPUT`` per point, with clearance moves around every profile.
+``OUTPUT`` per point, with ``GOTO`` clearance moves around every setup and,
+in a setup whose ``profile_moves`` is not ``"direct"``, around every profile.
 """
 
 from __future__ import annotations
@@ -412,9 +413,17 @@ def build_program(
             cur_angle = text
             n_moves += 1
 
-    def goto(p: NDArray[np.float64], a_out: NDArray[np.float64], omega: float) -> None:
-        q = from_part(p, omega) - opts.clearance_mm * a_out
+    last_goto: list[NDArray[np.float64]] = []
+
+    def goto(p: NDArray[np.float64], a_out: NDArray[np.float64], omega: float, up=0.0) -> None:
+        q = from_part(p, omega) - opts.clearance_mm * a_out + np.array([0.0, 0.0, up])
         x, y, z = _vec(q, L)
+        out.stmt("goto", x=x, y=y, z=z)
+        last_goto[:] = [q]
+
+    def lift(h: float) -> None:
+        """Straight up by h from the last GOTO: the route via a safe height (``lift_mm``)."""
+        x, y, z = _vec(last_goto[0] + np.array([0.0, 0.0, h]), L)
         out.stmt("goto", x=x, y=y, z=z)
 
     def feature(label: str, p: NDArray[np.float64], n: NDArray[np.float64], omega: float) -> None:
@@ -499,8 +508,16 @@ def build_program(
             f"setup {k} ({kind}): {sensor_label(h.index)}, table {span} deg, "
             f"{_count(len(s['scans']), 'profile')}, {_count(len(rows), 'point')}"
         )
+        h_lift = float(s.get("lift_mm", 0.0) or 0.0)
+        if h_lift > 0 and last_goto:
+            out.comment(f"via a safe height {fmt(h_lift, 6)} mm above the GOTO points")
+            lift(h_lift)
+        else:
+            h_lift = 0.0
         select(h)
-        for group in _scan_groups(s["measurements"]):
+        groups = _scan_groups(s["measurements"])
+        direct = s["kind"] == "fixed" and s.get("profile_moves") == "direct"
+        for g, group in enumerate(groups):
             m0 = s["measurements"][group[0]]
             out.comment(
                 f"tooth {m0['tooth']}, {m0['flank']} flank, section {m0['section']} "
@@ -508,7 +525,10 @@ def build_program(
             )
             first = rows[group[0]]
             table(first[3])
-            goto(first[1], from_machine(h.a, first[3]), first[3])
+            if g == 0 and h_lift > 0:  # across above the GOTO, then down to it
+                goto(first[1], from_machine(h.a, first[3]), first[3], h_lift)
+            if g == 0 or not direct:
+                goto(first[1], from_machine(h.a, first[3]), first[3])
             for j in group:
                 label, p, n, omega = rows[j]
                 table(omega)
@@ -517,7 +537,8 @@ def build_program(
                 out.stmt("output", label=label)
                 n_meas += 1
             last = rows[group[-1]]
-            goto(last[1], from_machine(h.a, last[3]), last[3])
+            if g == len(groups) - 1 or not direct:
+                goto(last[1], from_machine(h.a, last[3]), last[3])
     out.stmt("end")
     text = "\n".join(out.lines) + "\n"
     return DmisProgram(text, n_meas, len(order), n_changes, n_moves, len(unreachable))

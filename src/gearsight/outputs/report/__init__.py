@@ -27,7 +27,9 @@ The package's modules, in the order of the data flow:
 * :mod:`~gearsight.outputs.report.figure3d`: the 3D view;
 * :mod:`~gearsight.outputs.report.windows_figure`: the windows figures;
 * :mod:`~gearsight.outputs.report.times`: the time breakdown;
-* :mod:`~gearsight.outputs.report.page`: the HTML page and :func:`write_report`.
+* :mod:`~gearsight.outputs.report.page`: the HTML page and :func:`write_report`;
+* :mod:`~gearsight.outputs.report.sweeps`: the report of a line-scan plan (stripes,
+  sweeps and a sweep table), :func:`~gearsight.outputs.report.sweeps.write_sweep_report`.
 """
 
 from gearsight.outputs.report.data import (

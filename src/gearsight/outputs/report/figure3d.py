@@ -34,25 +34,14 @@ _FLANK_COLOUR = "#f2d58c"
 _OUTLINE_COLOUR = "#4a4f57"
 
 
-def figure_3d(data: ReportData):
-    """The 3D view: gear, inspected flanks, probe poses, beams and points by setup.
+def gear_traces(gear, v: np.ndarray, t: np.ndarray) -> list[Any]:
+    """The gear's mesh ``(v, t)`` (:func:`gear_mesh`) and its tip and root outline on both faces.
 
-    Everything is drawn in the gear frame at omega = 0: a setup's probe is
-    shown where it stands relative to the gear, i.e. its machine-frame pose
-    turned by ``-omega``. Per setup: its points; beams from the laser exit to
-    the first, middle and last point of each profile (all beams on demand);
-    and, at its middle measurement, a schematic probe body with the laser
-    beam and the receiver's line of sight.
-
-    Returns
-    -------
-    plotly.graph_objects.Figure
+    Gear frame, mm.
     """
     import plotly.graph_objects as go
 
-    gear, doc, probe = data.gear, data.doc, data.probe
     traces: list[Any] = []
-    v, t = gear_mesh(gear)
     traces.append(
         mesh3d(
             v,
@@ -85,6 +74,28 @@ def figure_3d(data: ReportData):
             hoverinfo="skip",
         )
     )
+    return traces
+
+
+def figure_3d(data: ReportData):
+    """The 3D view: gear, inspected flanks, probe poses, beams and points by setup.
+
+    Everything is drawn in the gear frame at omega = 0: a setup's probe is
+    shown where it stands relative to the gear, i.e. its machine-frame pose
+    turned by ``-omega``. Per setup: its points; beams from the laser exit to
+    the first, middle and last point of each profile (all beams on demand);
+    and, at its middle measurement, a schematic probe body with the laser
+    beam and the receiver's line of sight.
+
+    Returns
+    -------
+    plotly.graph_objects.Figure
+    """
+    import plotly.graph_objects as go
+
+    gear, doc, probe = data.gear, data.doc, data.probe
+    v, t = gear_mesh(gear)
+    traces: list[Any] = gear_traces(gear, v, t)
     traces += scene_traces(doc, gear)
     geoms = setup_geometry(data)
     if geoms:
@@ -493,7 +504,6 @@ def scene_traces(doc: dict[str, Any], gear) -> list[Any]:
     """
     from gearsight.errors import InputError
     from gearsight.io.scene_file import parse_scene
-    from gearsight.sight.scene_parts import environment_cylinders
 
     rec = (doc.get("visibility") or {}).get("scene")
     if not isinstance(rec, dict):
@@ -502,6 +512,13 @@ def scene_traces(doc: dict[str, Any], gear) -> list[Any]:
         spec = parse_scene({"scene": rec})
     except InputError:
         return []
+    return spec_traces(spec, gear)
+
+
+def spec_traces(spec, gear) -> list[Any]:
+    """Fixture and clamps, and the table (hidden at first), of a scene spec (``SceneSpec``)."""
+    from gearsight.sight.scene_parts import environment_cylinders
+
     out = []
     cyl = environment_cylinders(spec, gear.face_width)
     for names, label, visible in (

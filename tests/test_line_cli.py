@@ -1,0 +1,240 @@
+"""Line-scan plan files through the CLI: simulate -> evaluate, export (DMIS), bad input.
+
+One fast plan (Table 1, tooth 1 both flanks, the mount roll fixed) is made by
+``gearsight plan --probe typical-line-scanner``; the tests run the other
+commands on its file, as a user would (``docs/line-scanner.md``, section 7).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from runner import run_cli
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: The issue's bound is 0.5 um; noise free, the areal path is exact to the rounding of
+#: the cloud file (1e-12 mm) and of the evaluation document (1e-6 um), so this is tighter.
+EXACT = 1e-3
+
+SLOPES = {("right", "f_Halpha"): 6.0, ("right", "f_Hbeta"): -4.0,
+          ("left", "f_Halpha"): -3.0, ("left", "f_Hbeta"): 5.0}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def noise_free(line_plan):
+    d, gear, plan = line_plan
+    cloud = d / "cloud.csv"
+    rc, out, err = run_cli(
+        "simulate", plan, "--deviations", d / "dev.toml", "--no-probe-error", "-o", cloud
+    )
+    assert rc == 0 and out == "", err
+    ev = d / "ev.json"
+    rc, _, err = run_cli("evaluate", gear, cloud, "-o", ev)
+    assert rc == 0, err
+    return cloud, json.loads(ev.read_text(encoding="utf-8"))
+
+
+def test_noise_free_cloud_evaluates_back_within_half_a_micrometre(line_plan, noise_free):
+    from gearsight.io.files import load_gear
+    from gearsight.io.line_cloud import load_line_cloud
+    from gearsight.metrology.deviations import transverse_coordinates
+    from gearsight.metrology.line_scan import cloud_sections
+
+    _, gear, _ = line_plan
+    cloud_path, doc = noise_free
+    assert doc["measured"]["used"] > 100
+    lo, hi = doc["settings"]["profile_range_roll_length"]
+    # where each resampled section trace reaches (the sweeps' lines are tilted, so the
+    # traces near the ends of L_beta are shorter): F_alpha of a linear profile deviation
+    # is the slope times the trace's share of L_alpha
+    g = load_gear(gear).gear
+    sec = cloud_sections(g, load_line_cloud(cloud_path), doc["measured"]["sections_z"])
+    reach = {}
+    for f, name in ((1, "right"), (-1, "left")):
+        tc = transverse_coordinates(g, f, sec.position, tooth=1)
+        on = np.abs(tc.offset) < 0.05
+        for z in doc["measured"]["sections_z"]:
+            L = g.base_radius * tc.roll[on & (np.abs(tc.z - z) < 1e-6)]
+            reach[(name, round(z, 6))] = (max(L.min(), lo), min(L.max(), hi))
+    assert len(doc["profiles"]) == 10
+    for p in doc["profiles"]:
+        slope = SLOPES[(p["flank"], "f_Halpha")]
+        assert abs(p["f_Halpha"]["value_um"] - slope) < EXACT
+        assert p["f_falpha"]["value_um"] < EXACT
+        a, b = reach[(p["flank"], round(p["z"], 6))]
+        assert abs(p["F_alpha"]["value_um"] - abs(slope) * (b - a) / (hi - lo)) < EXACT
+    for h in doc["helices"]:
+        slope = SLOPES[(h["flank"], "f_Hbeta")]
+        assert abs(h["f_Hbeta"]["value_um"] - slope) < EXACT
+        assert abs(h["F_beta"]["value_um"] - abs(slope)) < EXACT
+        assert h["f_fbeta"]["value_um"] < EXACT
+
+
+def test_the_cloud_file_holds_the_truth_and_reads_back(line_plan, noise_free):
+    from gearsight.io.files import load_gear
+    from gearsight.io.line_cloud import load_line_cloud
+    from gearsight.metrology.line_scan import cloud_deviations
+
+    _, gear, plan = line_plan
+    cloud = load_line_cloud(noise_free[0])
+    g = load_gear(gear).gear
+    dv = cloud_deviations(g, cloud)
+    # noise free: the reported point lies on the deviated flank (12-decimal file rounding)
+    assert np.max(np.abs(dv.deviation - cloud.true_deviation)) < 1e-9
+    assert np.all(cloud.range_error == 0) and np.all(cloud.line_offset == 0)
+    doc = json.loads(plan.read_text(encoding="utf-8"))
+    assert set(np.unique(cloud.line)) <= set(range(sum(s["lines"] for s in doc["sweeps"])))
+
+
+def test_the_noisy_cloud_is_reproducible_and_the_noise_is_the_models(line_plan, tmp_path):
+    d, _, plan = line_plan
+    outs = []
+    for seed in (1, 1, 2):
+        out = tmp_path / f"c{len(outs)}.csv"
+        rc, _, err = run_cli("simulate", plan, "--deviations", d / "dev.toml", "--seed", seed,
+                             "--line-noise", "0.3", "-o", out)  # fmt: skip
+        assert rc == 0, err
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1] and outs[0] != outs[2]
+    from gearsight.io.line_cloud import parse_line_cloud
+
+    c = parse_line_cloud(outs[0].decode())
+    per_line = {int(ln): float(v) for ln, v in zip(c.line, c.line_offset, strict=True)}
+    eta = np.array(list(per_line.values()))
+    # one offset per line, sigma 0.3 um: a loose two-sided check on ~96 draws
+    assert 0.15e-3 < eta.std() < 0.45e-3
+
+
+@pytest.mark.parametrize(
+    ("args", "field"),
+    [
+        (["--line-noise", "-1"], "--line-noise"),
+        (["--dmis-output", "x.dmo"], "--dmis-output"),
+        (["--helix-scans", "5"], "--helix-scans"),
+        (["--gear-rotation", "3"], "--gear-rotation"),
+    ],
+)
+def test_bad_simulate_options_on_a_line_plan(line_plan, tmp_path, args, field):
+    d, _, plan = line_plan
+    out = tmp_path / "c.csv"
+    rc, stdout, err = run_cli("simulate", plan, "--deviations", d / "dev.toml", *args, "-o", out)
+    assert rc == 2 and stdout == "" and err.count("\n") == 1, err
+    assert err.startswith(f"gearsight: error: {field}:"), err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("mutate", "field"),
+    [
+        (lambda s: s.update(lines=1), "sweeps[0].lines"),
+        (lambda s: s.update(a=[1.0, 1.0, 0.0]), "sweeps[0].a"),
+        (lambda s: s.update(flank="up"), "sweeps[0].flank"),
+        (lambda s: s.update(speed_mm_s=0.0), "sweeps[0].speed_mm_s"),
+        (lambda s: s.pop("z_end_mm"), "sweeps[0].z_end_mm"),
+    ],
+)
+def test_a_bad_sweep_plan_is_one_line(line_plan, tmp_path, mutate, field):
+    d, _, plan = line_plan
+    doc = json.loads(plan.read_text(encoding="utf-8"))
+    mutate(doc["sweeps"][0])
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc), encoding="utf-8")
+    for argv in (
+        ["simulate", bad, "--deviations", d / "dev.toml", "-o", tmp_path / "c.csv"],
+        ["export", bad, "--dmis", tmp_path / "p.dmi"],
+    ):
+        rc, stdout, err = run_cli(*argv)
+        assert rc == 2 and stdout == "" and err.count("\n") == 1, err
+        assert err.startswith(f"gearsight: error: {field}:"), err
+    assert not (tmp_path / "c.csv").exists() and not (tmp_path / "p.dmi").exists()
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (lambda t: t.replace(",left,", ",up,", 1), "cloud.flank"),
+        (lambda t: t.replace("sweep,line,ray", "sweep,line,ray2", 1), "cloud.ray"),
+        (lambda t: t.split("\n", 1)[0] + "\n", "cloud"),
+        (lambda t: t.replace("\n0,0,", "\n0,x,", 1), "cloud.line"),
+        (lambda t: t.replace(",1,left,", ",31,left,", 1), "cloud.tooth"),
+        (lambda t: t.replace(",1,left,", ",0,left,", 1), "cloud.tooth"),
+    ],
+)
+def test_a_bad_cloud_is_one_line(line_plan, noise_free, tmp_path, edit, field):
+    _, gear, _ = line_plan
+    bad = tmp_path / "bad.csv"
+    bad.write_text(edit(noise_free[0].read_text(encoding="utf-8")), encoding="utf-8")
+    rc, stdout, err = run_cli("evaluate", gear, bad, "-o", tmp_path / "e.json")
+    assert rc == 2 and stdout == "" and err.count("\n") == 1, err
+    assert err.startswith(f"gearsight: error: {field}"), err
+
+
+def test_a_cloud_with_crowning_and_waviness_evaluates_as_exact_traces(line_plan, tmp_path):
+    """The example deviations (crowning, 2 mm waviness) against exact profile traces.
+
+    The reference traces (``simulate.trace_records``) lie in the same sections and
+    span the same roll lengths as the cloud's resampled traces. Everything agrees
+    within 0.5 um but F_alpha and f_falpha of the wavy right flank: near the base
+    circle the stripe's points, evenly spaced on the surface, are up to ~1 mm of
+    roll length apart (ds/dL = L / r_b is small there), too sparse for a 2 mm
+    waviness (``docs/line-scanner.md``, section 7).
+    """
+    from gearsight.geometry.points import roll_range
+    from gearsight.io.deviations_file import parse_deviations
+    from gearsight.io.files import load_gear
+    from gearsight.io.line_cloud import load_line_cloud
+    from gearsight.io.schema import read_toml
+    from gearsight.metrology.deviations import transverse_coordinates
+    from gearsight.metrology.evaluate import evaluate
+    from gearsight.metrology.line_scan import cloud_deviations, cloud_sections, evaluate_cloud
+    from gearsight.metrology.measured import MeasuredPoints
+    from gearsight.metrology.options import EvaluationOptions
+    from gearsight.metrology.simulate import trace_records
+
+    _, gear, plan = line_plan
+    example = ROOT / "examples" / "deviations-example.toml"
+    cloud = tmp_path / "c.csv"
+    rc, _, err = run_cli("simulate", plan, "--deviations", example, "--no-probe-error",
+                         "-o", cloud)  # fmt: skip
+    assert rc == 0, err
+    gf = load_gear(gear)
+    g, roll = gf.gear, roll_range(gf.gear, gf.points)
+    dev = parse_deviations(read_toml(example, "d"), g, roll, extra_tables=("probe_error",))
+    c = load_line_cloud(cloud)
+    ev = evaluate_cloud(g, c, EvaluationOptions(), roll)
+    zs, rb = ev.points.section_z, g.base_radius
+    sec = cloud_sections(g, c, zs)
+    recs = []
+    for f, name in ((1, "right"), (-1, "left")):
+        tc = transverse_coordinates(g, f, sec.position, tooth=1)
+        on = np.abs(tc.offset) < 0.05
+        for z in zs:
+            L = rb * tc.roll[on & (np.abs(tc.z - z) < 1e-6)]
+            rolls = np.linspace(L.min() / rb, L.max() / rb, 81)
+            recs += [r for r in trace_records(g, dev, [1], [z], rolls) if r["flank"] == name]
+    p = np.array([[r["x"], r["y"], r["z"]] for r in recs])
+    ref = evaluate(g, MeasuredPoints(p, np.zeros(len(p)), np.arange(len(p)) + 2),
+                   EvaluationOptions(), roll)  # fmt: skip
+    wavy = []
+    for pr in ev.profiles:
+        q = ref.profile(pr.tooth, pr.flank, pr.section)
+        for n in ("F_alpha", "f_falpha", "f_Halpha"):
+            diff = abs(getattr(pr, n).value - getattr(q, n).value) * 1000
+            if pr.flank == 1 and n != "f_Halpha":
+                wavy.append(diff)
+            else:
+                assert diff < 0.5, (pr.flank, pr.section, n, diff)
+    for h in ev.helices:
+        q = ref.helix(h.tooth, h.flank)
+        for n in ("F_beta", "f_fbeta", "f_Hbeta"):
+            assert abs(getattr(h, n).value - getattr(q, n).value) * 1000 < 0.5
+    assert max(wavy) < 1.0  # measured 0.77 um on this plan
+    # the cause: the stripe points' spacing in roll length at the base-circle end
+    on = (c.flank == 1) & (c.line == int(np.median(c.line[c.flank == 1])))
+    L = np.sort(cloud_deviations(g, c).roll_length[on])
+    assert np.diff(L)[0] > 0.5 and np.diff(L)[-1] < 0.1
