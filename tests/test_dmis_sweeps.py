@@ -164,6 +164,17 @@ def test_approach_and_retract_are_along_the_beam_and_clear_in_the_scene(program)
             "before it was recalled",
         ),
         (lambda t: t.replace("PAMEAS/P(SW2)", "PAMEAS/P(SW1)", 1), "in the block of SW2"),
+        # the rules shared with the point checker (outputs/dmis/ledger.py)
+        (lambda t: t.replace("F(SW1)", "F(SW1ABCDEFGHIJKLMNOP)"), "longer than 16"),
+        (lambda t: t + "SCNMOD/OFF\n", "statement after ENDFIL"),
+        (lambda t: t.replace("UNITS/", "DMISMN/'x',05.3\nUNITS/", 1), "not the first statement"),
+        (lambda t: re.sub(r"^MEAS/GSURF[^\n]*\n", "", t, count=1, flags=re.M), "ENDMES without"),
+        (lambda t: re.sub(r"^ENDMES\n", "", t, count=1, flags=re.M), "inside the MEAS block"),
+        (lambda t: re.sub(r"^ENDMES\n(?![\s\S]*^ENDMES)", "", t, flags=re.M), "is not closed"),
+        (
+            lambda t: t.replace("OUTPUT/FA(SW1)", "OUTPUT/FA(SW2)", 1),
+            "OUTPUT of FA(SW2) before it was measured",
+        ),
     ],
 )
 def test_the_checker_finds_the_mistake(program, edit, message):

@@ -9,14 +9,14 @@ compared with the plan it came from.
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gearsight.outputs.dmis.dialect import _LABELS, _QUOTED, DEFAULT_DIALECT, Dialect, _rot
-from gearsight.outputs.dmis.text import COMMENT, LABEL_MAX, STATEMENT_MAX, statements
+from gearsight.outputs.dmis.dialect import DEFAULT_DIALECT, Dialect, _rot
+from gearsight.outputs.dmis.ledger import ProgramLedger
+from gearsight.outputs.dmis.text import COMMENT, statements
 
 
 def check_syntax(text: str, dialect: Dialect = DEFAULT_DIALECT) -> list[str]:
@@ -55,7 +55,7 @@ def check_syntax(text: str, dialect: Dialect = DEFAULT_DIALECT) -> list[str]:
     -------
     list of str
     """
-    stmts, problems = statements(text)
+    stmts, lexical = statements(text)
     if any(st.startswith("MEAS/GSURF,") for _, st in stmts):  # a line-scan sweep program
         from gearsight.outputs.dmis.sweeps import check_sweep_syntax
 
@@ -69,13 +69,10 @@ def check_syntax(text: str, dialect: Dialect = DEFAULT_DIALECT) -> list[str]:
     has_datums = any(h and h[0] in ("datum_set", "datum_rotate") for _, _, h in hits)
     defined: dict[str, set[str]] = {"F": set(), "S": set(), "RT": set(), "D": set()}
     recalled: set[str] = set()
-    actual: set[str] = set()
     datums: set[str] = set()
-    output: set[str] = set()
-    first = True
-    units = ended = aligned = plan_started = False
-    in_meas: str | None = None
-    n_pt = 0
+    led = ProgramLedger(lexical)
+    problems, actual = led.problems, led.actual
+    units = aligned = plan_started = False
     selected = table_turned = False
     coordinate_kinds = {
         "feature", "goto", "ptmeas", "table_def", "table_move", "sensor_ab", "sensor_vec",
@@ -85,29 +82,16 @@ def check_syntax(text: str, dialect: Dialect = DEFAULT_DIALECT) -> list[str]:
         if st.startswith(COMMENT):
             continue
         where = f"line {n}"
-        if len(st) > STATEMENT_MAX:
-            problems.append(f"{where}: statement of {len(st)} characters, more than 256")
-        for lab in _LABELS.findall(_QUOTED.sub("''", st)):
-            if len(lab) > LABEL_MAX:
-                problems.append(f"{where}: label {lab!r} longer than {LABEL_MAX} characters")
-            if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", lab):
-                problems.append(f"{where}: label {lab!r} is not letters, digits and '_'")
-        if ended:
-            problems.append(f"{where}: statement after ENDFIL")
+        led.text(where, st)
         if hit is None:
-            problems.append(f"{where}: unknown statement {st[:60]!r}")
-            first = False
+            led.unknown(where, st)
             continue
         kind, g = hit
-        if first and kind != "header":
-            problems.append(f"{where}: the program must start with DMISMN")
-        if not first and kind == "header":
-            problems.append(f"{where}: DMISMN is not the first statement")
-        first = False
+        led.order(where, kind)
         if kind in coordinate_kinds and not units:
             problems.append(f"{where}: {kind} before UNITS")
-        if in_meas is not None and kind not in ("ptmeas", "goto", "endmes"):
-            problems.append(f"{where}: {kind} inside the MEAS block of {in_meas}")
+        if led.in_meas is not None and kind not in ("ptmeas", "goto", "endmes"):
+            problems.append(f"{where}: {kind} inside the MEAS block of {led.in_meas}")
         if kind == "units":
             units = True
         elif kind in ("feature", "sensor_ab", "sensor_vec", "table_def", "face_def", "axis_def"):
@@ -157,8 +141,8 @@ def check_syntax(text: str, dialect: Dialect = DEFAULT_DIALECT) -> list[str]:
             if plan_started:
                 problems.append(f"{where}: the datum changes after the measurement began")
         elif kind == "meas":
-            if in_meas is not None:
-                problems.append(f"{where}: MEAS inside the MEAS block of {in_meas}")
+            if led.in_meas is not None:
+                problems.append(f"{where}: MEAS inside the MEAS block of {led.in_meas}")
             if g["label"] not in defined["F"]:
                 problems.append(f"{where}: F({g['label']}) measured before its FEAT")
             if not selected:
@@ -169,35 +153,18 @@ def check_syntax(text: str, dialect: Dialect = DEFAULT_DIALECT) -> list[str]:
                 if has_datums and not aligned:
                     problems.append(f"{where}: F({g['label']}) measured before the alignment")
                 plan_started = True
-            in_meas, n_pt = g["label"], 0
+            led.open_block(g["label"])
         elif kind == "ptmeas":
-            if in_meas is None:
+            if led.in_meas is None:
                 problems.append(f"{where}: PTMEAS outside a MEAS block")
-            n_pt += 1
+            led.in_block += 1
         elif kind == "endmes":
-            if in_meas is None:
-                problems.append(f"{where}: ENDMES without MEAS")
-            else:
-                if n_pt != 1:
-                    problems.append(f"{where}: MEAS/POINT,F({in_meas}),1 has {n_pt} PTMEAS")
-                actual.add(in_meas)
-            in_meas = None
+            led.close_block(where, "MEAS/POINT,F({}),1 has {} PTMEAS")
         elif kind == "output":
-            if g["label"] not in actual:
-                problems.append(f"{where}: OUTPUT of FA({g['label']}) before it was measured")
-            output.add(g["label"])
+            led.report(where, g["label"])
         elif kind == "end":
-            ended = True
-    if in_meas is not None:
-        problems.append(f"end of file: the MEAS block of {in_meas} is not closed")
-    silent = sorted(actual - output)
-    if silent:
-        problems.append(
-            f"end of file: {len(silent)} measured feature(s) never output, e.g. FA({silent[0]})"
-        )
-    if not ended:
-        problems.append("end of file: no ENDFIL")
-    return problems
+            led.ended = True
+    return led.finish("measured feature")
 
 
 @dataclass

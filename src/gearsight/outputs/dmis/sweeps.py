@@ -39,8 +39,6 @@ from gearsight import __version__
 from gearsight.errors import InputError
 from gearsight.geometry.frames import rotate_z
 from gearsight.outputs.dmis.dialect import (
-    _LABELS,
-    _QUOTED,
     DEFAULT_DIALECT,
     STATEMENTS,
     Dialect,
@@ -48,11 +46,11 @@ from gearsight.outputs.dmis.dialect import (
     _major_word,
     _template_regex,
 )
+from gearsight.outputs.dmis.ledger import ProgramLedger
 from gearsight.outputs.dmis.text import (
     COMMENT,
     LABEL_MAX,
     LENGTH_DECIMALS,
-    STATEMENT_MAX,
     VECTOR_DECIMALS,
     _title,
     _vec,
@@ -341,39 +339,27 @@ def check_sweep_syntax(text: str) -> list[str]:
     ``PAMEAS`` of its own path and the table defined, nothing else; every
     measured feature output after its block.
     """
-    stmts, problems = statements(text)
+    stmts, lexical = statements(text)
     defined: dict[str, set[str]] = {"F": set(), "P": set(), "S": set(), "RT": set()}
     recalled: set[str] = set()
-    actual: set[str] = set()
-    output: set[str] = set()
-    first, units, ended, scanning, selected, turned, speed = True, False, False, False, False, \
-        False, False  # fmt: skip
-    in_meas: str | None = None
-    n_pa = 0
+    led = ProgramLedger(lexical)
+    problems = led.problems
+    units = scanning = selected = turned = speed = False
     for n, st in stmts:
         if st.startswith(COMMENT):
             continue
         where = f"line {n}"
-        if len(st) > STATEMENT_MAX:
-            problems.append(f"{where}: statement of {len(st)} characters, more than 256")
-        for lab in _LABELS.findall(_QUOTED.sub("''", st)):
-            if len(lab) > LABEL_MAX or not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", lab):
-                problems.append(f"{where}: bad label {lab!r}")
-        if ended:
-            problems.append(f"{where}: statement after ENDFIL")
+        led.text(where, st)
         hit = _MATCH.match(st)
         if hit is None:
-            problems.append(f"{where}: unknown statement {st[:60]!r}")
-            first = False
+            led.unknown(where, st)
             continue
         kind, g = hit
-        if first != (kind == "header"):
-            problems.append(f"{where}: DMISMN must be the first statement, and only it")
-        first = False
+        led.order(where, kind)
         if kind not in ("header", "units", "mode") and not units and kind != "scan_on":
             problems.append(f"{where}: {kind} before UNITS")
-        if in_meas is not None and kind not in ("sweep_pameas", "endmes"):
-            problems.append(f"{where}: {kind} inside the MEAS block of {in_meas}")
+        if led.in_meas is not None and kind not in ("sweep_pameas", "endmes"):
+            problems.append(f"{where}: {kind} inside the MEAS block of {led.in_meas}")
         if kind == "units":
             units = True
         elif kind in ("sweep_feature", "sweep_path", "sensor_vec", "table_def"):
@@ -408,37 +394,24 @@ def check_sweep_syntax(text: str) -> list[str]:
                 )
             if int(g["lines"]) < 2:
                 problems.append(f"{where}: a sweep needs 2 lines at least")
-            in_meas, n_pa = g["label"], 0
+            led.open_block(g["label"])
         elif kind == "sweep_pameas":
-            if in_meas is None:
+            if led.in_meas is None:
                 problems.append(f"{where}: PAMEAS outside a MEAS block")
-            elif g["label"] != in_meas or g["label"] not in defined["P"]:
-                problems.append(f"{where}: PAMEAS of P({g['label']}) in the block of {in_meas}")
+            elif g["label"] != led.in_meas or g["label"] not in defined["P"]:
+                problems.append(
+                    f"{where}: PAMEAS of P({g['label']}) in the block of {led.in_meas}"
+                )
             if g["table"] not in defined["RT"]:
                 problems.append(f"{where}: PAMEAS with RT({g['table']}) before its ROTDEF")
-            n_pa += 1
+            led.in_block += 1
         elif kind == "endmes":
-            if in_meas is None:
-                problems.append(f"{where}: ENDMES without MEAS")
-            else:
-                if n_pa != 1:
-                    problems.append(f"{where}: MEAS/GSURF,F({in_meas}) has {n_pa} PAMEAS")
-                actual.add(in_meas)
-            in_meas = None
+            led.close_block(where, "MEAS/GSURF,F({}) has {} PAMEAS")
         elif kind == "output":
-            if g["label"] not in actual:
-                problems.append(f"{where}: OUTPUT of FA({g['label']}) before it was measured")
-            output.add(g["label"])
+            led.report(where, g["label"])
         elif kind == "end":
-            ended = True
-    if in_meas is not None:
-        problems.append(f"end of file: the MEAS block of {in_meas} is not closed")
-    silent = sorted(actual - output)
-    if silent:
-        problems.append(f"end of file: {len(silent)} sweep(s) never output, e.g. FA({silent[0]})")
-    if not ended:
-        problems.append("end of file: no ENDFIL")
-    return problems
+            led.ended = True
+    return led.finish("sweep")
 
 
 @dataclass(frozen=True)
