@@ -3,14 +3,16 @@
 :func:`gearsight.outputs.dmis.check_syntax` (point programs) and
 :func:`gearsight.outputs.dmis.sweeps.check_sweep_syntax` (line-scan sweeps)
 check different statements, but the same rules about every statement's text,
-``DMISMN`` first, ``MEAS`` ... ``ENDMES`` blocks, ``OUTPUT`` of every measured
-feature and ``ENDFIL`` last. :class:`ProgramLedger` holds that state and
+``DMISMN`` first, labels defined once and before use, only calibrated sensors
+selected, ``MEAS`` ... ``ENDMES`` blocks, ``OUTPUT`` of every measured feature
+and ``ENDFIL`` last. :class:`ProgramLedger` holds that state and
 writes those problems, each as ``"line N: ..."`` or ``"end of file: ..."``.
 """
 
 from __future__ import annotations
 
 import re
+from collections import defaultdict
 from dataclasses import dataclass, field
 
 from gearsight.outputs.dmis.dialect import _LABELS, _QUOTED
@@ -37,6 +39,12 @@ class ProgramLedger:
         Features measured (their block closed) or constructed.
     output : set of str
         Features reported by an ``OUTPUT``.
+    defined : dict of str to set of str
+        Labels defined, by prefix (``F``, ``S``, ``RT``, ...).
+    recalled : set of str
+        Sensors recalled as calibrated (``RECALL/SA``).
+    selected, turned : bool
+        A sensor was selected; the table was turned.
     """
 
     problems: list[str] = field(default_factory=list)
@@ -45,6 +53,10 @@ class ProgramLedger:
     in_block: int = 0
     actual: set[str] = field(default_factory=set)
     output: set[str] = field(default_factory=set)
+    defined: defaultdict[str, set[str]] = field(default_factory=lambda: defaultdict(set))
+    recalled: set[str] = field(default_factory=set)
+    selected: bool = False
+    turned: bool = False
     _first: bool = True
 
     def text(self, where: str, st: str) -> None:
@@ -73,6 +85,33 @@ class ProgramLedger:
         if not self._first and kind == "header":
             self.problems.append(f"{where}: DMISMN is not the first statement")
         self._first = False
+
+    def define(self, where: str, prefix: str, label: str) -> None:
+        """A definition ``prefix(label)=...``: each label once per prefix."""
+        if label in self.defined[prefix]:
+            self.problems.append(f"{where}: {prefix}({label}) defined twice")
+        self.defined[prefix].add(label)
+
+    def recall(self, where: str, label: str) -> None:
+        """``RECALL/SA(label)``: of a sensor defined before."""
+        if label not in self.defined["S"]:
+            self.problems.append(f"{where}: SA({label}) recalled before its SNSDEF")
+        self.recalled.add(label)
+
+    def select(self, where: str, label: str) -> None:
+        """``SNSLCT/SA(label)``: only of a sensor recalled as calibrated."""
+        if label not in self.recalled:
+            self.problems.append(
+                f"{where}: sensor SA({label}) selected before it was recalled "
+                "(only calibrated sensors may be selected)"
+            )
+        self.selected = True
+
+    def turn(self, where: str, label: str) -> None:
+        """``ROTAB/RT(label),...``: of a table defined before."""
+        if label not in self.defined["RT"]:
+            self.problems.append(f"{where}: table RT({label}) moved before its ROTDEF")
+        self.turned = True
 
     def open_block(self, label: str) -> None:
         """A ``MEAS`` statement of feature ``label`` (nesting is the caller's check)."""

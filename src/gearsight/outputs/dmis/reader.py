@@ -67,13 +67,10 @@ def check_syntax(text: str, dialect: Dialect = DEFAULT_DIALECT) -> list[str]:
         for f in ("first", "second")
     }  # fmt: skip
     has_datums = any(h and h[0] in ("datum_set", "datum_rotate") for _, _, h in hits)
-    defined: dict[str, set[str]] = {"F": set(), "S": set(), "RT": set(), "D": set()}
-    recalled: set[str] = set()
     datums: set[str] = set()
     led = ProgramLedger(lexical)
-    problems, actual = led.problems, led.actual
+    problems, actual, defined = led.problems, led.actual, led.defined
     units = aligned = plan_started = False
-    selected = table_turned = False
     coordinate_kinds = {
         "feature", "goto", "ptmeas", "table_def", "table_move", "sensor_ab", "sensor_vec",
         "approach", "retract", "clearance", "face_def", "axis_def",
@@ -96,24 +93,13 @@ def check_syntax(text: str, dialect: Dialect = DEFAULT_DIALECT) -> list[str]:
             units = True
         elif kind in ("feature", "sensor_ab", "sensor_vec", "table_def", "face_def", "axis_def"):
             prefix = {"table_def": "RT", "sensor_ab": "S", "sensor_vec": "S"}.get(kind, "F")
-            if g["label"] in defined[prefix]:
-                problems.append(f"{where}: {prefix}({g['label']}) defined twice")
-            defined[prefix].add(g["label"])
+            led.define(where, prefix, g["label"])
         elif kind == "recall_sensor":
-            if g["label"] not in defined["S"]:
-                problems.append(f"{where}: SA({g['label']}) recalled before its SNSDEF")
-            recalled.add(g["label"])
+            led.recall(where, g["label"])
         elif kind == "select":
-            if g["label"] not in recalled:
-                problems.append(
-                    f"{where}: sensor SA({g['label']}) selected before it was recalled "
-                    "(only calibrated sensors may be selected)"
-                )
-            selected = True
+            led.select(where, g["label"])
         elif kind == "table_move":
-            if g["label"] not in defined["RT"]:
-                problems.append(f"{where}: table RT({g['label']}) moved before its ROTDEF")
-            table_turned = True
+            led.turn(where, g["label"])
         elif kind in ("datum_nominal", "datum_actual"):
             have = defined["F"] if kind == "datum_nominal" else actual
             name = ("F" if kind == "datum_nominal" else "FA") + f"({g['label']})"
@@ -128,9 +114,7 @@ def check_syntax(text: str, dialect: Dialect = DEFAULT_DIALECT) -> list[str]:
                 problems.append(f"{where}: CONST into F({g['label']}) before its FEAT")
             actual.add(g["label"])
         elif kind in ("datum_set", "datum_rotate"):
-            if g["label"] in defined["D"]:
-                problems.append(f"{where}: D({g['label']}) defined twice")
-            defined["D"].add(g["label"])
+            led.define(where, "D", g["label"])
             if kind == "datum_set":
                 for f in ("primary", "secondary", "tertiary"):
                     if g[f] not in datums:
@@ -145,9 +129,9 @@ def check_syntax(text: str, dialect: Dialect = DEFAULT_DIALECT) -> list[str]:
                 problems.append(f"{where}: MEAS inside the MEAS block of {led.in_meas}")
             if g["label"] not in defined["F"]:
                 problems.append(f"{where}: F({g['label']}) measured before its FEAT")
-            if not selected:
+            if not led.selected:
                 problems.append(f"{where}: measurement before any SNSLCT")
-            if not table_turned:
+            if not led.turned:
                 problems.append(f"{where}: measurement before any table move")
             if g["label"] not in alignment:
                 if has_datums and not aligned:

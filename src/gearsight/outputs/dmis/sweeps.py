@@ -340,11 +340,9 @@ def check_sweep_syntax(text: str) -> list[str]:
     measured feature output after its block.
     """
     stmts, lexical = statements(text)
-    defined: dict[str, set[str]] = {"F": set(), "P": set(), "S": set(), "RT": set()}
-    recalled: set[str] = set()
     led = ProgramLedger(lexical)
-    problems = led.problems
-    units = scanning = selected = turned = speed = False
+    problems, defined = led.problems, led.defined
+    units = scanning = speed = False
     for n, st in stmts:
         if st.startswith(COMMENT):
             continue
@@ -364,21 +362,13 @@ def check_sweep_syntax(text: str) -> list[str]:
             units = True
         elif kind in ("sweep_feature", "sweep_path", "sensor_vec", "table_def"):
             prefix = {"sweep_path": "P", "sensor_vec": "S", "table_def": "RT"}.get(kind, "F")
-            if g["label"] in defined[prefix]:
-                problems.append(f"{where}: {prefix}({g['label']}) defined twice")
-            defined[prefix].add(g["label"])
+            led.define(where, prefix, g["label"])
         elif kind == "recall_sensor":
-            if g["label"] not in defined["S"]:
-                problems.append(f"{where}: SA({g['label']}) recalled before its SNSDEF")
-            recalled.add(g["label"])
+            led.recall(where, g["label"])
         elif kind == "select":
-            if g["label"] not in recalled:
-                problems.append(f"{where}: sensor SA({g['label']}) selected before it was recalled")
-            selected = True
+            led.select(where, g["label"])
         elif kind == "table_move":
-            if g["label"] not in defined["RT"]:
-                problems.append(f"{where}: table RT({g['label']}) moved before its ROTDEF")
-            turned = True
+            led.turn(where, g["label"])
         elif kind == "scan_on":
             scanning = True
         elif kind == "scan_off":
@@ -388,7 +378,7 @@ def check_sweep_syntax(text: str) -> list[str]:
         elif kind == "sweep_meas":
             if g["label"] not in defined["F"]:
                 problems.append(f"{where}: F({g['label']}) measured before its FEAT")
-            if not (scanning and selected and turned and speed):
+            if not (scanning and led.selected and led.turned and speed):
                 problems.append(
                     f"{where}: MEAS before SCNMOD/ON, a SNSLCT, a table move and a FEDRAT"
                 )
