@@ -225,6 +225,34 @@ def _previous(out: Path) -> dict[str, bytes]:
     return files
 
 
+def _catches(pid: int, sig: int) -> bool:
+    """Whether process ``pid`` has a handler for ``sig`` (Linux: SigCgt in /proc)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    mask = next(ln.split()[1] for ln in status.splitlines() if ln.startswith("SigCgt:"))
+    return bool(int(mask, 16) >> (sig - 1) & 1)
+
+
+def _started(proc: subprocess.Popen, sig: int) -> None:
+    """Wait until the command catches SIGTERM: the interpreter's own start-up is over.
+
+    Before that, Python has not run a line of gearsight (a signal then ends
+    the process as it would any program); the tests time their signals from
+    here, so that a slow machine does not move them into that window.
+    gearsight catches SIGINT before SIGTERM, and Python catches SIGINT from
+    its own start, so SIGTERM is the one that tells (``cli/signals.py``).
+    """
+    if not Path("/proc/self/status").exists():
+        time.sleep(0.5)
+        return
+    deadline = time.monotonic() + 60
+    while not _catches(proc.pid, signal.SIGTERM):
+        assert proc.poll() is None and time.monotonic() < deadline, "the command never started"
+        time.sleep(0.002)
+
+
 def _check_interrupted(proc: subprocess.Popen, sig: int, out: Path, previous: dict) -> None:
     stdout, err = proc.communicate(timeout=120)
     if proc.returncode == 0:  # finished before the signal: nothing to check
@@ -249,9 +277,34 @@ def test_signal_during_main(tmp_path, sig, delay):
     out = tmp_path / "out"
     previous = _previous(out)
     proc = _main(gear, out)
+    _started(proc, sig)
     time.sleep(delay)
     proc.send_signal(sig)
     _check_interrupted(proc, sig, out, previous)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_while_the_command_starts_is_one_line_too(tmp_path, sig):
+    """A signal while the command line and numpy are still being imported."""
+    gear = tmp_path / "t1.toml"
+    gear.write_text(T1_SMALL)
+    out = tmp_path / "out"
+    previous = _previous(out)
+    proc = _main(gear, out)
+    _started(proc, sig)  # the handler is in: the imports (about 0.3 s) begin now
+    proc.send_signal(sig)
+    _check_interrupted(proc, sig, out, previous)
+    assert not (out / LOCK_NAME).exists()
+
+
+def test_the_entry_point_catches_signals_before_it_imports_the_library():
+    code = (
+        "import sys, signal; import gearsight.cli as c; "
+        "from gearsight.cli.signals import catch_signals; "
+        "assert 'numpy' not in sys.modules and 'gearsight.cli.app' not in sys.modules; "
+        "old = catch_signals(); assert signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
@@ -265,6 +318,7 @@ def test_signal_during_an_exact_plan(tmp_path, sig, delay):
          str(tmp_path / "o" / "plan.json")],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
+    _started(proc, sig)
     time.sleep(delay)
     proc.send_signal(sig)
     _check_interrupted(proc, sig, tmp_path / "o", previous)

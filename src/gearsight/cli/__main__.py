@@ -2,6 +2,6 @@
 
 import sys
 
-from gearsight.cli.app import main
+from gearsight.cli import main
 
 sys.exit(main())

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from gearsight import __version__
+from gearsight.cli.signals import Interrupted, catch_signals, exit_code, restore
 from gearsight.errors import InputError
 
 
@@ -513,22 +514,6 @@ def _glue_index(argv: list[str]) -> list[str]:
     return out
 
 
-#: Exit codes of a run stopped by SIGINT (Ctrl-C) and SIGTERM: 128 + the signal number.
-EXIT_SIGINT, EXIT_SIGTERM = 130, 143
-
-
-class Interrupted(BaseException):
-    """SIGTERM (or SIGINT) turned into an exception, so that every ``finally`` runs."""
-
-    def __init__(self, signum: int):
-        super().__init__(signum)
-        self.signum = signum
-
-
-def _raise_interrupted(signum, frame) -> None:
-    raise Interrupted(signum)
-
-
 def one_line(text: str) -> str:
     """``text`` with control characters, line breaks and undecodable bytes escaped.
 
@@ -598,8 +583,6 @@ def main(argv: list[str] | None = None) -> int:
     temporary files are removed and earlier outputs are kept).
     """
     import errno
-    import signal
-    import threading
     import warnings
 
     from gearsight.io.output import remove_temporaries
@@ -608,16 +591,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout = _ClosedStream()
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    old: dict = {}
-    if threading.current_thread() is threading.main_thread():
-        # SIGINT raises Interrupted too, not KeyboardInterrupt: CPython 3.11
-        # remembers a KeyboardInterrupt that crossed certain C frames (an
-        # import, a library's PyRun) as "unhandled" even after it is caught
-        # here, and then ends the process by SIGINT (exit -2) instead of 130.
-        # A SIGINT that is ignored (a background job) stays ignored.
-        old[signal.SIGTERM] = signal.signal(signal.SIGTERM, _raise_interrupted)
-        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-            old[signal.SIGINT] = signal.signal(signal.SIGINT, _raise_interrupted)
+    old = catch_signals()
     try:
         try:
             _check_argv(argv)
@@ -647,11 +621,9 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, Interrupted) as e:
         remove_temporaries()
         print("gearsight: interrupted", file=sys.stderr)
-        signum = e.signum if isinstance(e, Interrupted) else signal.SIGINT
-        return EXIT_SIGTERM if signum == signal.SIGTERM else EXIT_SIGINT
+        return exit_code(e)
     finally:
-        for signum, handler in old.items():
-            signal.signal(signum, handler)
+        restore(old)
 
 
 class _ClosedStream:
