@@ -365,16 +365,21 @@ def test_streamed_windows_equal_the_whole_documents(tmp_path):
     )
 
 
-def test_too_many_window_pairs_are_refused_before_the_work(tmp_path):
+def test_too_many_window_pairs_are_refused_before_the_work(tmp_path, monkeypatch):
+    import gearsight.jobs.plan as job
     from gearsight.io.windows_out import MAX_WINDOW_PAIRS
+
+    def no_work(*a, **k):
+        raise AssertionError("the windows were computed before the refusal")
+
+    monkeypatch.setattr(job, "job_windows", no_work)
 
     gear = tmp_path / "big.toml"
     gear.write_text(
         A.SMALL.replace("teeth = 24", "teeth = 10000").replace("teeth = [1]", 'teeth = "all"')
     )
-    t0 = time.perf_counter()
     rc, out, err = run_cli("windows", gear, "-o", tmp_path / "w.csv")
-    assert rc == 2 and out == "" and time.perf_counter() - t0 < 30
+    assert rc == 2 and out == ""
     assert err.startswith("gearsight: error: points: 160000 points x 720 index positions")
     assert f"limit of {MAX_WINDOW_PAIRS}" in err and not (tmp_path / "w.csv").exists()
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import itertools
-import time
 
 import numpy as np
 import pytest
@@ -290,12 +289,9 @@ def test_primal_active_set_safeguard_agrees(seed, q, lw, lv):
 def test_box_qp_large_q_is_fast_and_exact(weights):
     q = 100_000
     v, rho = random_windows(q, 42)
-    t0 = time.perf_counter()
     res = box_constrained_path(v, v - rho, v + rho, *weights)
-    elapsed = time.perf_counter() - t0
     assert res.method == "pdas"
-    assert res.iterations <= 20
-    assert elapsed < 10.0
+    assert res.iterations <= 20  # its speed is benchmarked, not timed here
     r = box_kkt_residuals(res, v, v - rho, v + rho, *weights)
     assert max(r.values()) <= 1e-12
     assert res.cost <= paper_path(v, rho, *weights).cost

@@ -1,6 +1,5 @@
 """The vectorised 2-opt makes exactly the scalar reference's moves (issue 16)."""
 
-import time
 
 import numpy as np
 import pytest
@@ -76,13 +75,11 @@ def test_trivial_paths_and_path_cost():
     assert path_cost(order, flip, t) == _path_cost(order, flip, t)
 
 
-def test_a_setup_of_290_scans_takes_well_under_a_second():
-    """The 200-tooth job's setups hold about 290 scans; the reference took minutes there."""
+def test_a_setup_of_290_scans_ends_in_a_local_optimum():
+    """The 200-tooth job's setups hold about 290 scans (its time: ``bench_cover_scaling.py``)."""
     rng = np.random.default_rng(7)
     t = cmm_times(290, rng)
-    t0 = time.process_time()
     order, flip, cost = two_opt(list(range(290)), [False] * 290, t)
-    assert time.process_time() - t0 < 5.0
     assert sorted(order) == list(range(290))
     assert cost < path_cost(list(range(290)), [False] * 290, t)
     # a local optimum: no single reversal improves it (checked by brute force)

@@ -76,7 +76,6 @@ def test_an_all_teeth_plan_that_hits_its_work_limit_is_identical_over_runs(table
 
 def test_plan_files_of_a_job_that_hits_its_work_limit_are_byte_identical(tmp_path, table1, probe):
     """Whole plan files (windows, cover at its limit, sequencing, both layouts), run three times."""
-    import time
 
     from gearsight.geometry.points import PointSpec, inspection_points
     from gearsight.io.files import load_head, load_machine
@@ -92,7 +91,6 @@ def test_plan_files_of_a_job_that_hits_its_work_limit_are_byte_identical(tmp_pat
     opts = PlanOptions(work_limit=1e-4, margins=margins)
     digests = []
     for k in range(3):
-        t0 = time.process_time()
         w = compute_windows(table1, pts, index, tighten_probe(probe, margins.angle))
         p = make_plan(table1, pts, index, probe, times, options=opts, windows=w)
         o = p.optimality
@@ -106,7 +104,6 @@ def test_plan_files_of_a_job_that_hits_its_work_limit_are_byte_identical(tmp_pat
                 d, p, table1, "t1.toml", pts, index, "ph10", probe, times, mname, layout=layout
             )
             digests.append((layout, f["plan.json"]["sha256"], f["plan.csv"]["sha256"]))
-        assert time.process_time() - t0 < 20.0
     assert len(set(digests)) == 2  # one digest per layout, the same over the three runs
     rows = (tmp_path / "0-rows" / "plan.json").read_bytes()
     assert all((tmp_path / f"{k}-rows" / "plan.json").read_bytes() == rows for k in (1, 2))
