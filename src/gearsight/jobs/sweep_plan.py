@@ -82,9 +82,9 @@ def sweep_plan_job(
     )
     area = evaluation_area(gear_file)
     scene = Scene(g, sensor.probe, sensor.scene_spec(load_scene(scene_arg)))
-    # the screening's rays reach a third of the gear or more: one whole-gear scene
-    # costs less than the seven rebuilds as they spread (the same answers)
-    scene.reserve_all_sectors()
+    # every segment the job casts starts on tooth 1 (the other teeth's sweeps are tooth
+    # 1's turned): one scene of the sectors about it (a third of the gear's triangles)
+    scene.reserve_tooth_sectors(1, sector_spread(g))
     geoms = mount_covers(g, sensor, scene, mounts, flanks, area, rule, times)
     best = None
     for pos, (roll, index) in enumerate(mounts.items()):
@@ -101,6 +101,21 @@ def sweep_plan_job(
         gear_file, sensor_arg, head_arg, scene_arg, roll, plan, flanks, plan_path=plan_path
     )
     return doc, plan, seconds
+
+
+def sector_spread(gear) -> int:
+    """Tooth sectors on either side of tooth 1 that its stripes' sight segments reach (count).
+
+    A segment from a flank point that leaves the tip cylinder moving away
+    from the axis turns about the axis by at most ``acos(r_f / r_a)`` (rad)
+    inside it, and the sectors are untwisted by up to ``|k| F``: that angle in
+    pitches, rounded up, and one more for the flank's place in its sector.
+    Only the number of Embree scene builds depends on it
+    (:meth:`gearsight.sight.scene.Scene.reserve_tooth_sectors`); for Table 1
+    it is 5 (11 of 30 sectors) and the job builds one scene.
+    """
+    turn = math.acos(gear.root_radius / gear.tip_radius) + abs(gear.twist_rate) * gear.face_width
+    return math.ceil(turn / gear.pitch_angle) + 1
 
 
 def mount_covers(gear, sensor, scene, mounts, flanks, area, rule, times) -> dict:

@@ -326,6 +326,29 @@ class Scene(SceneClearance):
         """
         self._reserved = frozenset(range(self.gear.teeth))
 
+    def reserve_tooth_sectors(self, tooth: int, spread: int) -> None:
+        """Put tooth ``tooth``'s sector and ``spread`` sectors each side of it into the next scene.
+
+        For a job whose segments all start on one tooth (none is built): the
+        scene holds these sectors from the first query on. A query that needs
+        a sector outside them still gets it (:meth:`_ray_scene` builds the
+        scene again with the union), so the answers do not depend on
+        ``spread``; only the number of builds does.
+
+        Parameters
+        ----------
+        tooth : int
+            Tooth number 1..N (sector ``tooth - 1`` of
+            :func:`gearsight.geometry.solid_mesh.vertex_sectors`).
+        spread : int
+            Sectors on either side; every sector when ``2 spread + 1 >= N``.
+        """
+        n = self.gear.teeth
+        s = tooth - 1
+        self._reserved = self._reserved | frozenset(
+            (s + k) % n for k in range(-min(spread, n), min(spread, n) + 1)
+        )
+
     def _build_ray_scene(self, need: frozenset[int]) -> None:
         """Build the Embree scene with the sectors needed, reserved and held so far.
 
