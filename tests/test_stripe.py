@@ -27,9 +27,12 @@ from gearsight.sight.line_sensor import emitter_rays, ray_depth_range
 from gearsight.sight.probe import orientation_angles_literal
 from gearsight.sight.scene import Scene
 from gearsight.sight.stripe import (
+    _bisect,
+    _bisect_reference,
     _may_meet_flank,
     _no_root_between,
     _residual,
+    _wrap_angle,
     flank_roll_limits,
     measure_stripes,
     ray_flank_hits,
@@ -297,6 +300,62 @@ def test_no_root_proof_holds_on_a_dense_march(table1, name):
     assert np.all(np.abs(f) > 0)
     # the sign never changes inside a proven interval (no root, no wrap)
     assert np.all(np.sign(f) == np.sign(f[:, :1]))
+
+
+def _bits(x):
+    """Bit patterns of a float array, NaNs as one value (for bit-for-bit comparisons)."""
+    x = np.asarray(x, dtype=float)
+    return np.where(np.isnan(x), -1, x.view(np.int64))
+
+
+def test_wrap_angle_is_numpys_remainder_bit_for_bit():
+    """``(x + pi) % (2 pi) - pi`` as numpy takes it, on every branch and at its edges."""
+    rng = np.random.default_rng(17)
+    two = 2 * math.pi
+    edges = [-3 * math.pi, -math.pi, math.pi, 3 * math.pi, 0.0, -two, two, 2 * two - math.pi]
+    xs = [
+        rng.uniform(-4, 4, 200_000),  # the branches the residual takes
+        rng.uniform(-40, 40, 200_000),  # and the fall-back
+        np.concatenate([k + np.arange(-60, 61) * np.spacing(k if k else 1.0) for k in edges]),
+        np.array([0.0, -0.0, np.nan, np.inf, -np.inf, 1e300, -1e300, 5e-324, -5e-324]),
+    ]
+    with np.errstate(invalid="ignore"):
+        for x in xs:
+            ref = (x + math.pi) % two - math.pi
+            np.testing.assert_array_equal(_bits(_wrap_angle(x)), _bits(ref))
+            # the shape is kept, and a scalar's too
+            assert _wrap_angle(x.reshape(-1, 1)).shape == (x.size, 1)
+    assert _bits(_wrap_angle(np.float64(-0.0 - math.pi))) == _bits((-0.0) % two - math.pi)
+
+
+@pytest.mark.parametrize("name", list(GEARS))
+def test_fast_bisection_is_the_reference_bit_for_bit(table1, name):
+    """Brackets about real roots, narrow and wide, with and without a root, and f = 0 at a."""
+    g = _gear(table1, name)
+    sen = sensor(41)
+    a, o, omega, tooth, flank, z, roll = poses(g, 3 + zlib.crc32(name.encode()), 30)
+    e, ag, og = stripe_pose(g, sen, a, o, omega, tooth, flank, z, roll)
+    d = emitter_rays(ag, og, sen.gammas)
+    near, far = ray_depth_range(sen.gammas, sen.standoff, sen.depth_of_field)
+    rho, _, _ = ray_flank_hits(g, tooth, flank, e, d, near, far, coarse=None)
+    ip, ir = np.nonzero(np.isfinite(rho))
+    assert ip.size > 100
+    rng = np.random.default_rng(ip.size)
+    k = ip.size
+    width = 10.0 ** rng.uniform(-13, 0, k)  # some brackets collapse early, some late
+    lo = rho[ip, ir] - width * rng.uniform(0, 1, k)
+    hi = lo + width
+    hi[: k // 8] = lo[: k // 8] + 0.3  # some need not hold the root
+    e1, d1 = e[ip], d[ip, ir]
+    fa, _ = _residual(g, tooth[ip], flank[ip], e1 + lo[:, None] * d1)
+    sa = np.sign(fa)
+    sa[: k // 16] = 0.0  # the start's residual 0: every step goes right
+    ref = _bisect_reference(g, tooth[ip], flank[ip], e1, d1, lo, hi, sa)
+    fast = _bisect(g, tooth[ip], flank[ip], e1, d1, lo.copy(), hi.copy(), sa)
+    for x, y in zip(fast, ref, strict=True):
+        np.testing.assert_array_equal(_bits(x), _bits(y))
+    # the brackets shrank to the float resolution about the root
+    assert np.median(np.abs(ref[1] - ref[0])) < 1e-12
 
 
 def test_the_line_scanners_housing_is_in_the_body_check(table1):

@@ -649,3 +649,52 @@ def test_reach_sectors_hold_every_needed_sector(table1, coarse_scene):
     assert coarse_scene.reach_sectors(np.array([[10.0, 0.0, 5.0]]), 20.0) == frozenset(
         range(table1.teeth)
     )
+
+
+def test_reserved_tooth_sectors_build_one_scene_and_give_the_whole_meshs_verdicts(table1, probe):
+    """The line-scan job's reservation: tooth 1 and 5 sectors each side, wrapping round.
+
+    Segments of 60-90 mm from tooth 1's flank that leave it within 60 deg of
+    its normal and away from the axis (as :func:`sector_spread` assumes) need
+    no more (one build); others still get what they need (a second build)
+    and every verdict is the whole mesh's.
+    """
+    from gearsight.geometry.flank import flank_surface
+    from gearsight.jobs.sweep_plan import sector_spread
+    from gearsight.sight.stripe import flank_roll_limits
+
+    spec = load_scene().with_check(chordal_tolerance=0.01)
+    part = Scene(table1, probe, spec)
+    full = Scene(table1, probe, spec)
+    full.reserve_all_sectors()
+    assert sector_spread(table1) == 5
+    part.reserve_tooth_sectors(1, sector_spread(table1))
+    assert part._reserved == frozenset([25, 26, 27, 28, 29, 0, 1, 2, 3, 4, 5])
+    other = Scene(table1, probe, spec)
+    other.reserve_tooth_sectors(30, 2)
+    assert other._reserved == frozenset([27, 28, 29, 0, 1])
+    other.reserve_tooth_sectors(1, 15)
+    assert other._reserved == frozenset(range(30))
+    rng = np.random.default_rng(23)
+    n = 30000
+    r_lo, r_hi = flank_roll_limits(table1)
+    flank = rng.choice([1, -1], n)
+    s = flank_surface(
+        table1, 1, flank, rng.uniform(0, table1.face_width, n), rng.uniform(r_lo, r_hi, n)
+    )
+    # out of the surface within 60 degrees of its normal (the stripe's region allows 70)
+    d = s.normal + rng.normal(size=(n, 3)) * 0.5
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    radial = np.einsum("ij,ij->i", d[:, :2], s.position[:, :2])
+    keep = (np.einsum("ij,ij->i", d, s.normal) > 0.5) & (radial > 0)
+    p0 = s.position[keep] + 1e-3 * s.normal[keep]
+    p1 = p0 + d[keep] * rng.uniform(60, 90, (keep.sum(), 1))
+    got = part.blocked(p0, p1)
+    assert part.ray_scene_builds == 1 and len(part.ray_sectors) == 11
+    np.testing.assert_array_equal(got, full.blocked(p0, p1))
+    assert 0.05 < got.mean() < 0.95
+    # segments across the gear need more: the scene grows, the verdicts stay the whole mesh's
+    q0 = p0[:2000]
+    q1 = -q0 * 1.5
+    np.testing.assert_array_equal(part.blocked(q0, q1), full.blocked(q0, q1))
+    assert part.ray_scene_builds == 2

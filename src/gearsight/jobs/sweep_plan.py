@@ -106,13 +106,15 @@ def sweep_plan_job(
 def sector_spread(gear) -> int:
     """Tooth sectors on either side of tooth 1 that its stripes' sight segments reach (count).
 
-    A segment from a flank point that leaves the tip cylinder moving away
-    from the axis turns about the axis by at most ``acos(r_f / r_a)`` (rad)
-    inside it, and the sectors are untwisted by up to ``|k| F``: that angle in
-    pitches, rounded up, and one more for the flank's place in its sector.
-    Only the number of Embree scene builds depends on it
-    (:meth:`gearsight.sight.scene.Scene.reserve_tooth_sectors`); for Table 1
-    it is 5 (11 of 30 sectors) and the job builds one scene.
+    A segment from a flank point (radius ``r_0 >= r_f``) whose radius grows
+    from its start turns about the axis inside the tip cylinder by at most
+    ``acos(r_0 / r_a) <= acos(r_f / r_a)`` (rad), and the sectors are
+    untwisted by up to ``|k| F``: that angle in pitches, rounded up, and one
+    more for the flank's place in its sector and the sectors' margin. The
+    stripes' segments are of that kind; one that is not still gets every
+    sector it needs, as only the number of Embree scene builds depends on
+    the count (:meth:`gearsight.sight.scene.Scene.reserve_tooth_sectors`).
+    For Table 1 it is 5 (11 of 30 sectors) and the job builds one scene.
     """
     turn = math.acos(gear.root_radius / gear.tip_radius) + abs(gear.twist_rate) * gear.face_width
     return math.ceil(turn / gear.pitch_angle) + 1

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gearsight.geometry.flank import flank_surface, profile_polar_angle
+from gearsight.geometry.flank import flank_surface, profile_polar_angle, tooth_angle
 from gearsight.geometry.gear import Gear
 from gearsight.sight.line_sensor import (
     LineSensor,
@@ -60,19 +60,49 @@ def flank_roll_limits(gear: Gear) -> tuple[float, float]:
     return gear.roll_at_diameter(max(gear.base_diameter, gear.root_diameter)), gear.tip_roll
 
 
+TWO_PI = 2.0 * math.pi
+
+
+def _wrap_angle(x: NDArray) -> NDArray:
+    """``(x + pi) % (2 pi) - pi`` bit for bit (rad), in half the time of numpy's ``%``.
+
+    ``v = x + pi``; numpy's float remainder is ``fmod(v, 2 pi)`` (exact),
+    plus ``2 pi`` (rounded) when that is negative, and +0 for a zero. For
+    ``v`` in ``[2 pi, 4 pi)`` that is ``v - 2 pi`` (exact by Sterbenz' lemma),
+    in ``[0, 2 pi)`` ``v``, in ``[-2 pi, 0)`` the rounded ``v + 2 pi``. No
+    zero here is -0 (``x + pi`` is not, nor a sum that cancels), so numpy's +0
+    needs no step. Every other ``v`` (and NaN) takes numpy's ``%`` itself.
+    Tested bit for bit against it.
+    """
+    v = x + math.pi
+    r = np.where(v < 0.0, v + TWO_PI, v)
+    np.subtract(v, TWO_PI, out=r, where=v >= TWO_PI)
+    odd = ~((v >= -TWO_PI) & (v < 2.0 * TWO_PI))
+    if odd.any():
+        r[odd] = v[odd] % TWO_PI
+    r -= math.pi
+    return r
+
+
 def _residual(gear: Gear, tooth, flank, p: NDArray) -> tuple[NDArray, NDArray]:
     """Polar angle of points p less the flank's at their radius and z, wrapped; and the roll.
 
     Inside the base circle the flank's polar angle is taken at roll 0 (so the
     residual is continuous across the base circle) and the roll is NaN.
     """
+    f, roll, _ = _residual_xyz(gear, tooth, flank, p[..., 0], p[..., 1], p[..., 2])
+    return f, roll
+
+
+def _residual_xyz(gear: Gear, tooth, flank, x, y, z) -> tuple[NDArray, NDArray, NDArray]:
+    """:func:`_residual` of the points (x, y, z) (mm), and their radius ``hypot(x, y)`` (mm)."""
     rb = gear.base_radius
-    r = np.hypot(p[..., 0], p[..., 1])
+    r = np.hypot(x, y)
     with np.errstate(invalid="ignore"):
         roll = np.sqrt((r / rb) ** 2 - 1.0)
-    theta = profile_polar_angle(gear, tooth, flank, p[..., 2], np.where(r < rb, 0.0, roll))
-    f = (np.arctan2(p[..., 1], p[..., 0]) - theta + math.pi) % (2 * math.pi) - math.pi
-    return f, roll
+    theta = profile_polar_angle(gear, tooth, flank, z, np.where(r < rb, 0.0, roll))
+    f = _wrap_angle(np.arctan2(y, x) - theta)
+    return f, roll, r
 
 
 #: Margin (mm) by which a ray's range must miss the flank's radii or z to be left out.
@@ -107,8 +137,9 @@ def _may_meet_flank(gear: Gear, e: NDArray, d: NDArray, lo: NDArray, hi: NDArray
     def rad(t):
         return np.hypot(ex + t * dx, ey + t * dy)
 
-    r_max = np.maximum(rad(lo), rad(hi))
-    r_min = np.minimum(np.minimum(rad(lo), rad(hi)), rad(star))
+    r_lo_end, r_hi_end = rad(lo), rad(hi)
+    r_max = np.maximum(r_lo_end, r_hi_end)
+    r_min = np.minimum(np.minimum(r_lo_end, r_hi_end), rad(star))
     r_ok = (r_max >= small - PRUNE_MARGIN) & (r_min <= big + PRUNE_MARGIN)
     return z_ok & r_ok
 
@@ -119,7 +150,7 @@ SCREEN_STRIDE = 8
 SCREEN_REL, SCREEN_ABS = 1e-9, 1e-12
 
 
-def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb) -> NDArray:
+def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb, r_a=None, r_b=None) -> NDArray:
     """Whether |residual| > 0 is proven on each ray interval [ra, rb_]; arrays broadcast together.
 
     Along the ray x(rho) = e + rho d the residual's modulus ``|f|`` (the
@@ -140,6 +171,8 @@ def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb) -> NDArray:
     grid nodes, a change of |f| of at least 2 (pi - 1) > 4; ``L (rb_ - ra) < 4``
     rules that out too. Both tests carry the margins :data:`SCREEN_REL`,
     :data:`SCREEN_ABS`; an interval with NaN or r_min = 0 is never proven.
+    ``r_a``, ``r_b``: the radii at ``ra`` and ``rb_`` when the caller has them
+    (:func:`_residual_xyz` of the same points, the same values bit for bit).
     """
     ex, ey = e[..., 0], e[..., 1]
     dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
@@ -151,7 +184,9 @@ def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb) -> NDArray:
         def rad(t):
             return np.hypot(ex + t * dx, ey + t * dy)
 
-        r1, r2, r3 = rad(ra), rad(rb_), rad(star)
+        r1 = rad(ra) if r_a is None else r_a
+        r2 = rad(rb_) if r_b is None else r_b
+        r3 = rad(star)
         r_min = np.minimum(np.minimum(r1, r2), r3)
         r_max = np.maximum(r1, r2)
         beta = np.sqrt(np.maximum((r_max / gear.base_radius) ** 2 - 1.0, 0.0))
@@ -182,21 +217,91 @@ def _screened_brackets(gear: Gear, tk, fl, e, d, rho, stride: int):
     m = rho.shape[-1]
     cidx = np.unique(np.r_[np.arange(0, m, stride), m - 1])
     rc = rho[..., cidx]
-    fc, _ = _residual(gear, tk, fl, e + rc[..., None] * d)
-    proven = _no_root_between(gear, e, d, rc[..., :-1], rc[..., 1:], fc[..., :-1], fc[..., 1:])
+    ex, ey, ez = e[..., 0], e[..., 1], e[..., 2]
+    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+    fc, _, r_c = _residual_xyz(gear, tk, fl, ex + rc * dx, ey + rc * dy, ez + rc * dz)
+    ends = (rc[..., :-1], rc[..., 1:], fc[..., :-1], fc[..., 1:], r_c[..., :-1], r_c[..., 1:])
+    proven = _no_root_between(gear, e, d, *ends)
     up, ur, uj = np.nonzero(~proven)
     start = cidx[uj]
     node = start[:, None] + np.arange(stride + 1)  # (U, stride + 1)
     valid = node[:, 1:] <= cidx[uj + 1][:, None]  # the intervals inside the screening interval
-    rr = rho[up[:, None], ur[:, None], np.minimum(node, m - 1)]
-    p = e[up, 0, 0][:, None, :] + rr[..., None] * d[up, ur, 0][:, None, :]
-    f, _ = _residual(gear, tk[up, 0, 0][:, None], fl[up, 0, 0][:, None], p)
+    # the residual at the inner nodes; at the ends it is the screening's (the same values):
+    # the last node is min(start + stride, m - 1), which is cidx[uj + 1]
+    rr = rho[up[:, None], ur[:, None], np.minimum(node[:, 1:-1], m - 1)]
+    eu = [v[up, 0, 0][:, None] for v in (ex, ey, ez)]
+    du = [v[up, ur, 0][:, None] for v in (dx, dy, dz)]
+    fi, _, _ = _residual_xyz(
+        gear,
+        tk[up, 0, 0][:, None],
+        fl[up, 0, 0][:, None],
+        *(eu[c] + rr * du[c] for c in range(3)),
+    )
+    f = np.concatenate([fc[up, ur, uj][:, None], fi, fc[up, ur, uj + 1][:, None]], axis=1)
     fa, fb = f[:, :-1], f[:, 1:]
     with np.errstate(invalid="ignore"):
         cand = (np.sign(fa) != np.sign(fb)) & (np.abs(fa) < 1.0) & (np.abs(fb) < 1.0)
     cand |= fa == 0.0
     ci, ck = np.nonzero(cand & valid)
     return up[ci], ur[ci], start[ci] + ck, fa[ci, ck]
+
+
+def _bisect_reference(gear: Gear, tooth, flank, e, d, a, b, sa) -> tuple[NDArray, NDArray]:
+    """:data:`BISECT_STEPS` bisection steps of the residual on brackets [a, b] (mm), the reference.
+
+    ``tooth``, ``flank``, ``a``, ``b`` and ``sa`` (the sign of the residual
+    at ``a``) have shape (K,), ``e`` and ``d`` (K, 3): the bracket's ray
+    ``e + rho d``. Returns the final (a, b).
+    """
+    for _ in range(BISECT_STEPS):
+        m = 0.5 * (a + b)
+        fm, _ = _residual(gear, tooth, flank, e + m[:, None] * d)
+        left = np.sign(fm) == sa
+        a = np.where(left, m, a)
+        b = np.where(left, b, m)
+    return a, b
+
+
+def _bisect(gear: Gear, tooth, flank, e, d, a, b, sa) -> tuple[NDArray, NDArray]:
+    """:func:`_bisect_reference` bit for bit, in less time; same arguments and result.
+
+    Each step takes the residual by the same elementwise operations in the
+    same order (:func:`_residual`, :func:`profile_polar_angle`), with what
+    does not change along the bisection taken once: the tooth angle, the
+    flank sign and the ray's coordinates. A bracket that a step leaves as
+    it is stays so (the step is a function of (a, b) alone) and leaves the
+    loop. Tested bit for bit against the reference.
+    """
+    rb, k, beta_o = gear.base_radius, gear.twist_rate, gear.beta_o
+    ta = tooth_angle(gear, tooth)
+    gam = np.asarray(flank, dtype=float)
+    ex, ey, ez = (np.ascontiguousarray(e[:, c]) for c in range(3))
+    dx, dy, dz = (np.ascontiguousarray(d[:, c]) for c in range(3))
+    a, b = np.array(a, dtype=float), np.array(b, dtype=float)
+    live = np.arange(a.size)
+    la, lb, lsa = a, b, np.asarray(sa)
+    for _ in range(BISECT_STEPS):
+        m = 0.5 * (la + lb)
+        px, py = ex + m * dx, ey + m * dy
+        r = np.hypot(px, py)
+        with np.errstate(invalid="ignore"):
+            roll = np.sqrt((r / rb) ** 2 - 1.0)
+        beta = np.where(r < rb, 0.0, roll)
+        alpha_x = beta_o - (beta - np.arctan(beta))
+        theta = ta + (ez + m * dz) * k + 0.0 - gam * alpha_x
+        fm = _wrap_angle(np.arctan2(py, px) - theta)
+        left = np.sign(fm) == lsa
+        na = np.where(left, m, la)
+        nb = np.where(left, lb, m)
+        moved = (na != la) | (nb != lb)
+        a[live], b[live] = na, nb
+        if not moved.all():
+            live = live[moved]
+            la, lb, lsa = na[moved], nb[moved], lsa[moved]
+            ex, ey, ez, dx, dy, dz, ta, gam = (v[moved] for v in (ex, ey, ez, dx, dy, dz, ta, gam))
+        else:
+            la, lb = na, nb
+    return a, b
 
 
 def ray_flank_hits(
@@ -316,12 +421,8 @@ def ray_flank_hits(
         keep = _may_meet_flank(gear, e1, d1[:, None], a[:, None], b[:, None])[:, 0]
         ip, ir, ik, a, b = ip[keep], ir[keep], ik[keep], a[keep], b[keep]
         e1, d1, t1, f1, sa = e1[keep], d1[keep], t1[keep], f1[keep], sa[keep]
-    for _ in range(BISECT_STEPS):
-        m = 0.5 * (a + b)
-        fm, _ = _residual(gear, t1, f1, e1 + m[:, None] * d1)
-        left = np.sign(fm) == sa
-        a = np.where(left, m, a)
-        b = np.where(left, b, m)
+    bisect = _bisect_reference if coarse is None or coarse < 2 else _bisect
+    a, b = bisect(gear, t1, f1, e1, d1, a, b, sa)
     root = np.where(sa == 0.0, a, 0.5 * (a + b))
     p = e1 + root[:, None] * d1
     _, roll = _residual(gear, t1, f1, p)
