@@ -32,6 +32,7 @@ from gearsight.sight.stripe import (
     _may_meet_flank,
     _no_root_between,
     _residual,
+    _SortedGrid,
     _wrap_angle,
     flank_roll_limits,
     measure_stripes,
@@ -326,6 +327,34 @@ def test_wrap_angle_is_numpys_remainder_bit_for_bit():
             # the shape is kept, and a scalar's too
             assert _wrap_angle(x.reshape(-1, 1)).shape == (x.size, 1)
     assert _bits(_wrap_angle(np.float64(-0.0 - math.pi))) == _bits((-0.0) % two - math.pi)
+
+
+def test_sorted_grid_nodes_are_those_of_the_sort_bit_for_bit():
+    """Crossings anywhere: inside, on grid nodes, at the ends, equal, reversed; no range too."""
+    rng = np.random.default_rng(5)
+    n, steps = 4000, 96
+    t = np.linspace(0.0, 1.0, steps + 1)
+    lo = rng.uniform(40, 60, (n, 1, 1))
+    hi = lo + rng.uniform(5, 25, (n, 1, 1))
+    hi[:50] = lo[:50]  # an empty range: every node at lo
+    g = lo + (hi - lo) * t
+    cross = lo + (hi - lo) * rng.uniform(-0.2, 1.2, (n, 1, 2))
+    k = rng.integers(0, steps + 1, (n, 1, 2))
+    on = rng.uniform(size=(n, 1, 2)) < 0.3
+    cross = np.where(on, np.take_along_axis(g, k, axis=-1), cross)  # on a node exactly
+    cross[100:200, :, 1] = cross[100:200, :, 0]  # one crossing twice
+    cross = np.clip(cross, lo, hi)  # as ray_flank_hits clips them: some at the ends
+    want = np.sort(np.concatenate([g, cross], axis=-1), axis=-1)
+    grid = _SortedGrid(lo, hi, t, cross)
+    assert grid.m == want.shape[-1]
+    got = grid.nodes(np.arange(grid.m))
+    np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+    ip = rng.integers(0, n, 500)
+    j = rng.integers(0, grid.m, (500, 9))
+    np.testing.assert_array_equal(
+        grid.take(ip, np.zeros(500, int), j), want[ip, 0][np.arange(500)[:, None], j]
+    )
+    np.testing.assert_array_equal(grid.take(ip, np.zeros(500, int), j[:, 0]), want[ip, 0, j[:, 0]])
 
 
 @pytest.mark.parametrize("name", list(GEARS))

@@ -89,9 +89,11 @@ def rotate_z(vectors: ArrayLike, angle: ArrayLike) -> NDArray[np.float64]:
     a = np.asarray(angle, dtype=float)
     c, s = np.cos(a), np.sin(a)
     x = c * v[..., 0] - s * v[..., 1]
-    y = s * v[..., 0] + c * v[..., 1]
-    z = np.broadcast_to(v[..., 2], x.shape)
-    return np.stack([x, y, z], axis=-1)
+    out = np.empty(x.shape + (3,))
+    out[..., 0] = x
+    out[..., 1] = s * v[..., 0] + c * v[..., 1]
+    out[..., 2] = v[..., 2]
+    return out
 
 
 def unit(v: ArrayLike) -> NDArray[np.float64]:

@@ -195,10 +195,77 @@ def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb, r_a=None, r_b=None) -> N
         return (np.abs(fa) + np.abs(fb) > span) & (span < 4.0) & (r_min > 0)
 
 
+class _SortedGrid:
+    """The sorted bracketing grid of :func:`ray_flank_hits`, node by node, without building it.
+
+    The grid of a ray is ``sort(concat(lo + (hi - lo) t, [c_1, c_2]))``: the
+    ``steps + 1`` nodes of ``t`` (nondecreasing, as ``t`` is) and the two
+    clipped base-circle crossings. With ``i_1``, ``i_2`` the counts of
+    nodes below the smaller and the larger crossing, sorted node ``j`` is
+    ``g[j]`` before ``i_1``, the smaller crossing at ``i_1``, ``g[j - 1]``
+    up to ``i_2``, the larger at ``i_2 + 1`` and ``g[j - 2]`` after: the
+    sorted values bit for bit, each node taken by the same operations
+    (tested against the sort).
+
+    Parameters
+    ----------
+    lo, hi : ndarray, shape (P, n, 1)
+        Range along each ray (mm).
+    t : ndarray, shape (steps + 1,)
+    cross : ndarray, shape (P, n, 2)
+        The crossings, clipped to [lo, hi] (mm).
+    """
+
+    def __init__(self, lo, hi, t, cross):
+        self.t = t
+        self.m = t.size + 2
+        self.lo = lo
+        self.span = hi - lo
+        self.c_lo = np.minimum(cross[..., :1], cross[..., 1:])
+        self.c_hi = np.maximum(cross[..., :1], cross[..., 1:])
+        self.i1 = self._count_below(self.c_lo)
+        self.i2 = self._count_below(self.c_hi)
+
+    def _g(self, k, lo, span):
+        """Unsorted node k (int array, clipped to the grid) of rays (lo, span)."""
+        return lo + span * self.t[np.clip(k, 0, self.t.size - 1)]
+
+    def _count_below(self, c):
+        """Number of nodes ``lo + span t`` below c: the least k with node k >= c."""
+        n = self.t.size
+        lo, span = self.lo, self.span
+        with np.errstate(invalid="ignore", divide="ignore"):
+            est = np.where(span > 0, np.ceil((c - lo) / span * (n - 1)), 0.0)
+        k = np.clip(np.nan_to_num(est), 0, n).astype(np.int64)
+        while True:  # the estimate is off by rounding only: a step or two
+            down = (k > 0) & (self._g(k - 1, lo, span) >= c)
+            up = (k < n) & (self._g(k, lo, span) < c) & ~down
+            if not (down.any() or up.any()):
+                return k
+            k = k - down + up
+
+    def _values(self, j, lo, span, c_lo, c_hi, i1, i2):
+        kk = j - (j > i1) - (j > i2 + 1)
+        v = self._g(kk, lo, span)
+        v = np.where(j == i1, c_lo, v)
+        return np.where(j == i2 + 1, c_hi, v)
+
+    def nodes(self, j):
+        """Sorted nodes ``j`` (int array, shape (w,)) of every ray, shape (P, n, w)."""
+        return self._values(j, self.lo, self.span, self.c_lo, self.c_hi, self.i1, self.i2)
+
+    def take(self, ip, ir, j):
+        """Sorted nodes ``j`` (int array, shape (K,) or (K, w)) of rays (ip, ir), shape of j."""
+        par = [x[ip, ir, 0] for x in (self.lo, self.span, self.c_lo, self.c_hi, self.i1, self.i2)]
+        if j.ndim == 2:
+            par = [x[:, None] for x in par]
+        return self._values(j, *par)
+
+
 def _screened_brackets(gear: Gear, tk, fl, e, d, rho, stride: int):
     """The brackets of :func:`ray_flank_hits` on its grid, the residual taken where it may matter.
 
-    ``rho`` (P, n, m) is the sorted grid of :func:`ray_flank_hits`, ``e`` (P, 1,
+    ``rho`` (:class:`_SortedGrid`, m nodes) is the grid of :func:`ray_flank_hits`, ``e`` (P, 1,
     1, 3), ``d`` (P, n, 1, 3), ``tk``, ``fl`` (P, 1, 1). The residual is taken
     on every ``stride``-th node and the last; between two such nodes whose
     interval :func:`_no_root_between` proves free of zeros no bracket can lie,
@@ -214,9 +281,9 @@ def _screened_brackets(gear: Gear, tk, fl, e, d, rho, stride: int):
     fa : ndarray, shape (K,)
         The residual at each bracket's start.
     """
-    m = rho.shape[-1]
+    m = rho.m
     cidx = np.unique(np.r_[np.arange(0, m, stride), m - 1])
-    rc = rho[..., cidx]
+    rc = rho.nodes(cidx)
     ex, ey, ez = e[..., 0], e[..., 1], e[..., 2]
     dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
     fc, _, r_c = _residual_xyz(gear, tk, fl, ex + rc * dx, ey + rc * dy, ez + rc * dz)
@@ -228,7 +295,7 @@ def _screened_brackets(gear: Gear, tk, fl, e, d, rho, stride: int):
     valid = node[:, 1:] <= cidx[uj + 1][:, None]  # the intervals inside the screening interval
     # the residual at the inner nodes; at the ends it is the screening's (the same values):
     # the last node is min(start + stride, m - 1), which is cidx[uj + 1]
-    rr = rho[up[:, None], ur[:, None], np.minimum(node[:, 1:-1], m - 1)]
+    rr = rho.take(up, ur, np.minimum(node[:, 1:-1], m - 1))
     eu = [v[up, 0, 0][:, None] for v in (ex, ey, ez)]
     du = [v[up, ur, 0][:, None] for v in (dx, dy, dz)]
     fi, _, _ = _residual_xyz(
@@ -399,8 +466,8 @@ def ray_flank_hits(
         sq = np.sqrt(np.where(disc > 0, disc, np.nan))
         cross = np.concatenate([(-qb - sq) / qa, (-qb + sq) / qa], axis=-1)
     cross = np.clip(np.where(np.isfinite(cross), cross, lo), lo, hi)
-    rho = np.sort(np.concatenate([lo + (hi - lo) * t, cross], axis=-1), axis=-1)
     if coarse is None or coarse < 2:
+        rho = np.sort(np.concatenate([lo + (hi - lo) * t, cross], axis=-1), axis=-1)
         f, _ = _residual(gear, tk, fl, e + rho[..., None] * d)
         fa, fb = f[..., :-1], f[..., 1:]
         with np.errstate(invalid="ignore"):
@@ -408,10 +475,12 @@ def ray_flank_hits(
         cand |= fa == 0.0
         ip, ir, ik = np.nonzero(cand)
         f_start = fa[ip, ir, ik]
+        a, b = rho[ip, ir, ik], rho[ip, ir, ik + 1]
     else:
-        ip, ir, ik, f_start = _screened_brackets(gear, tk, fl, e, d, rho, coarse)
+        grid = _SortedGrid(lo, hi, t, cross)
+        ip, ir, ik, f_start = _screened_brackets(gear, tk, fl, e, d, grid, coarse)
+        a, b = grid.take(ip, ir, ik), grid.take(ip, ir, ik + 1)
     # bisect the candidate brackets only (one or two per ray)
-    a, b = rho[ip, ir, ik], rho[ip, ir, ik + 1]
     e1, d1 = e[ip, 0, 0], d[ip, ir, 0]
     t1, f1 = np.asarray(tooth)[ip], np.asarray(flank)[ip]
     sa = np.sign(f_start)
