@@ -12,16 +12,46 @@ Printed: the planning times (wall and CPU of this process: the machine is
 shared, so the CPU time and the ratio to the point plan of the same run are
 the figures to compare), each plan's machine time and coverage, and the
 independent check of the line plan (:func:`gearsight.jobs.verify_sweeps.verify_sweeps`).
+
+Then the issue's target as the user meets it: the whole ``gearsight plan
+examples/smith-zheng-table1.toml --probe typical-line-scanner`` command, and
+the same with ``--teeth all``, each run as a process (imports included), its
+wall time and CPU time (user + sys, the operating system's account of the
+child) against the 10 s target, and as a share of the point plan's time of
+this run.
 """
 
 from __future__ import annotations
 
+import os
+import resource
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
 from machine import describe
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The issue's target for the whole ``plan`` command (s, wall and CPU).
+TARGET_S = 10.0
+
+
+def plan_command(*extra: str) -> tuple[float, float]:
+    """Wall and CPU seconds (user + sys) of one ``gearsight plan`` line-scanner process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "gearsight.cli", "plan"]
+        cmd += ["examples/smith-zheng-table1.toml", "--probe", "typical-line-scanner"]
+        cmd += [*extra, "-o", str(Path(tmp) / "plan.json")]
+        env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t = time.perf_counter()
+        subprocess.run(cmd, cwd=ROOT, env=env, check=True, capture_output=True)
+        wall = time.perf_counter() - t
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+    return wall, cpu
 
 
 def main() -> None:
@@ -78,6 +108,14 @@ def main() -> None:
         f"{c.totals['total']:.2f} s, {len(pts) - len(c.unreachable)}/{len(pts)} points reachable"
     )
     print(f"line / point planning time: wall {t_line / t_point:.3f}, CPU {c_line / c_point:.3f}")
+    for extra in ((), ("--teeth", "all")):
+        wall, cpu = plan_command(*extra)
+        name = " ".join(("gearsight plan", *extra))
+        verdict = "met" if max(wall, cpu) <= TARGET_S else "NOT met"
+        print(
+            f"{name}: the whole process {wall:.2f} s wall, CPU {cpu:.2f} s (target "
+            f"{TARGET_S:.0f} s: {verdict}); {cpu / c_point:.3f} of the point plan's CPU"
+        )
     print(f"load average after the run: {describe().rsplit(' ', 1)[-1]}")
 
 
