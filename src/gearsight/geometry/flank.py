@@ -151,12 +151,21 @@ def flank_surface(
     cp, sp = np.cos(theta_p), np.sin(theta_p)
     ct, st = np.cos(theta_t), np.sin(theta_t)
 
-    position = np.stack([radius * cp, radius * sp, z], axis=-1)
-    t_beta = np.stack([ct, st, np.zeros_like(ct)], axis=-1)
+    position = _stack3(radius * cp, radius * sp, z)
+    t_beta = _stack3(ct, st, 0.0)
     k = radius * gear.twist_rate
     norm = np.sqrt(1.0 + k * k)
-    t_psi = np.stack([-k * sp / norm, k * cp / norm, 1.0 / norm], axis=-1)
+    t_psi = _stack3(-k * sp / norm, k * cp / norm, 1.0 / norm)
     psi_b = gear.base_helix_angle
     cb, sb = np.cos(psi_b), np.sin(psi_b)
-    normal = np.stack([gamma * cb * st, -gamma * cb * ct, gamma * sb * np.ones_like(ct)], axis=-1)
+    normal = _stack3(gamma * cb * st, -gamma * cb * ct, gamma * sb)
     return FlankSample(position=position, t_beta=t_beta, t_psi=t_psi, normal=normal)
+
+
+def _stack3(x: NDArray, y: NDArray, z: ArrayLike) -> NDArray[np.float64]:
+    """``np.stack([x, y, z], axis=-1)`` of arrays of x's shape (z may be a scalar), faster."""
+    out = np.empty(np.shape(x) + (3,))
+    out[..., 0] = x
+    out[..., 1] = y
+    out[..., 2] = z
+    return out
