@@ -94,10 +94,13 @@ def _residual(gear: Gear, tooth, flank, p: NDArray) -> tuple[NDArray, NDArray]:
     return f, roll
 
 
-def _residual_xyz(gear: Gear, tooth, flank, x, y, z) -> tuple[NDArray, NDArray, NDArray]:
-    """:func:`_residual` of the points (x, y, z) (mm), and their radius ``hypot(x, y)`` (mm)."""
+def _residual_xyz(gear: Gear, tooth, flank, x, y, z, r=None) -> tuple[NDArray, NDArray, NDArray]:
+    """:func:`_residual` of the points (x, y, z) (mm), and their radius ``hypot(x, y)`` (mm).
+
+    ``r``: that radius when the caller has it (the same values bit for bit).
+    """
     rb = gear.base_radius
-    r = np.hypot(x, y)
+    r = np.hypot(x, y) if r is None else r
     with np.errstate(invalid="ignore"):
         roll = np.sqrt((r / rb) ** 2 - 1.0)
     theta = profile_polar_angle(gear, tooth, flank, z, np.where(r < rb, 0.0, roll))
@@ -150,7 +153,7 @@ SCREEN_STRIDE = 8
 SCREEN_REL, SCREEN_ABS = 1e-9, 1e-12
 
 
-def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb, r_a=None, r_b=None) -> NDArray:
+def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb, r_a=None, r_b=None, r_star=None) -> NDArray:
     """Whether |residual| > 0 is proven on each ray interval [ra, rb_]; arrays broadcast together.
 
     Along the ray x(rho) = e + rho d the residual's modulus ``|f|`` (the
@@ -171,8 +174,9 @@ def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb, r_a=None, r_b=None) -> N
     grid nodes, a change of |f| of at least 2 (pi - 1) > 4; ``L (rb_ - ra) < 4``
     rules that out too. Both tests carry the margins :data:`SCREEN_REL`,
     :data:`SCREEN_ABS`; an interval with NaN or r_min = 0 is never proven.
-    ``r_a``, ``r_b``: the radii at ``ra`` and ``rb_`` when the caller has them
-    (:func:`_residual_xyz` of the same points, the same values bit for bit).
+    ``r_a``, ``r_b``, ``r_star``: the radii at ``ra``, ``rb_`` and the
+    interval's point nearest the axis when the caller has them (taken by the
+    same operations, the same values bit for bit).
     """
     ex, ey = e[..., 0], e[..., 1]
     dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
@@ -186,7 +190,7 @@ def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb, r_a=None, r_b=None) -> N
 
         r1 = rad(ra) if r_a is None else r_a
         r2 = rad(rb_) if r_b is None else r_b
-        r3 = rad(star)
+        r3 = rad(star) if r_star is None else r_star
         r_min = np.minimum(np.minimum(r1, r2), r3)
         r_max = np.maximum(r1, r2)
         beta = np.sqrt(np.maximum((r_max / gear.base_radius) ** 2 - 1.0, 0.0))
@@ -271,7 +275,13 @@ def _screened_brackets(gear: Gear, tk, fl, e, d, rho, stride: int):
     interval :func:`_no_root_between` proves free of zeros no bracket can lie,
     and elsewhere it is taken on every node of the interval by the same
     elementwise operations as on the full grid, so every value taken is the
-    full grid's bit for bit and the brackets are the same.
+    full grid's bit for bit and the brackets are the same, but for those in
+    screening intervals whose z or radius range misses the flank's by more
+    than twice :data:`PRUNE_MARGIN`: the residual is not taken there at all.
+    Such a bracket's own range misses by more than :data:`PRUNE_MARGIN` (its
+    ends' z lie between the interval's, its radii within rounding of the
+    interval's range: r^2 is convex along the ray), so :func:`ray_flank_hits`
+    would not bisect it.
 
     Returns
     -------
@@ -286,10 +296,40 @@ def _screened_brackets(gear: Gear, tk, fl, e, d, rho, stride: int):
     rc = rho.nodes(cidx)
     ex, ey, ez = e[..., 0], e[..., 1], e[..., 2]
     dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
-    fc, _, r_c = _residual_xyz(gear, tk, fl, ex + rc * dx, ey + rc * dy, ez + rc * dz)
-    ends = (rc[..., :-1], rc[..., 1:], fc[..., :-1], fc[..., 1:], r_c[..., :-1], r_c[..., 1:])
+    px, py, pz = ex + rc * dx, ey + rc * dy, ez + rc * dz
+    r_c = np.hypot(px, py)  # as _residual_xyz takes it
+    ra, rb_ = rc[..., :-1], rc[..., 1:]
+    qa, qb = dx * dx + dy * dy, ex * dx + ey * dy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        star = np.clip(np.where(qa > 0, -qb / qa, ra), ra, rb_)  # as _no_root_between
+    r_s = np.hypot(ex + star * dx, ey + star * dy)
+    # the screening intervals that may hold a bracket that is bisected
+    r_lo, r_hi = flank_roll_limits(gear)
+    big = gear.base_radius * math.hypot(1.0, r_hi) + 2 * PRUNE_MARGIN
+    small = gear.base_radius * math.hypot(1.0, r_lo) - 2 * PRUNE_MARGIN
+    za, zb = pz[..., :-1], pz[..., 1:]
+    live = (np.maximum(za, zb) >= -2 * PRUNE_MARGIN) & (
+        np.minimum(za, zb) <= gear.face_width + 2 * PRUNE_MARGIN
+    )
+    live &= np.maximum(r_c[..., :-1], r_c[..., 1:]) >= small
+    live &= np.minimum(np.minimum(r_c[..., :-1], r_c[..., 1:]), r_s) <= big
+    need = np.zeros(rc.shape, dtype=bool)
+    need[..., :-1] = live
+    need[..., 1:] |= live
+    q = np.nonzero(need)
+    fc = np.full(rc.shape, np.nan)
+    fc[q], _, _ = _residual_xyz(
+        gear,
+        np.broadcast_to(tk, rc.shape)[q],
+        np.broadcast_to(fl, rc.shape)[q],
+        px[q],
+        py[q],
+        pz[q],
+        r_c[q],
+    )
+    ends = (ra, rb_, fc[..., :-1], fc[..., 1:], r_c[..., :-1], r_c[..., 1:], r_s)
     proven = _no_root_between(gear, e, d, *ends)
-    up, ur, uj = np.nonzero(~proven)
+    up, ur, uj = np.nonzero(live & ~proven)
     start = cidx[uj]
     node = start[:, None] + np.arange(stride + 1)  # (U, stride + 1)
     valid = node[:, 1:] <= cidx[uj + 1][:, None]  # the intervals inside the screening interval
