@@ -318,15 +318,8 @@ def _screened_brackets(gear: Gear, tk, fl, e, d, rho, stride: int):
     need[..., 1:] |= live
     q = np.nonzero(need)
     fc = np.full(rc.shape, np.nan)
-    fc[q], _, _ = _residual_xyz(
-        gear,
-        np.broadcast_to(tk, rc.shape)[q],
-        np.broadcast_to(fl, rc.shape)[q],
-        px[q],
-        py[q],
-        pz[q],
-        r_c[q],
-    )
+    tq, fq = (np.broadcast_to(v, rc.shape)[q] for v in (tk, fl))
+    fc[q], _, _ = _residual_xyz(gear, tq, fq, px[q], py[q], pz[q], r_c[q])
     ends = (ra, rb_, fc[..., :-1], fc[..., 1:], r_c[..., :-1], r_c[..., 1:], r_s)
     proven = _no_root_between(gear, e, d, *ends)
     up, ur, uj = np.nonzero(live & ~proven)
@@ -338,12 +331,8 @@ def _screened_brackets(gear: Gear, tk, fl, e, d, rho, stride: int):
     rr = rho.take(up, ur, np.minimum(node[:, 1:-1], m - 1))
     eu = [v[up, 0, 0][:, None] for v in (ex, ey, ez)]
     du = [v[up, ur, 0][:, None] for v in (dx, dy, dz)]
-    fi, _, _ = _residual_xyz(
-        gear,
-        tk[up, 0, 0][:, None],
-        fl[up, 0, 0][:, None],
-        *(eu[c] + rr * du[c] for c in range(3)),
-    )
+    tu, fu = tk[up, 0, 0][:, None], fl[up, 0, 0][:, None]
+    fi, _, _ = _residual_xyz(gear, tu, fu, *(eu[c] + rr * du[c] for c in range(3)))
     f = np.concatenate([fc[up, ur, uj][:, None], fi, fc[up, ur, uj + 1][:, None]], axis=1)
     fa, fb = f[:, :-1], f[:, 1:]
     with np.errstate(invalid="ignore"):
