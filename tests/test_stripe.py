@@ -27,9 +27,13 @@ from gearsight.sight.line_sensor import emitter_rays, ray_depth_range
 from gearsight.sight.probe import orientation_angles_literal
 from gearsight.sight.scene import Scene
 from gearsight.sight.stripe import (
+    _bisect,
+    _bisect_reference,
     _may_meet_flank,
     _no_root_between,
     _residual,
+    _SortedGrid,
+    _wrap_angle,
     flank_roll_limits,
     measure_stripes,
     ray_flank_hits,
@@ -297,6 +301,90 @@ def test_no_root_proof_holds_on_a_dense_march(table1, name):
     assert np.all(np.abs(f) > 0)
     # the sign never changes inside a proven interval (no root, no wrap)
     assert np.all(np.sign(f) == np.sign(f[:, :1]))
+
+
+def _bits(x):
+    """Bit patterns of a float array, NaNs as one value (for bit-for-bit comparisons)."""
+    x = np.asarray(x, dtype=float)
+    return np.where(np.isnan(x), -1, x.view(np.int64))
+
+
+def test_wrap_angle_is_numpys_remainder_bit_for_bit():
+    """``(x + pi) % (2 pi) - pi`` as numpy takes it, on every branch and at its edges."""
+    rng = np.random.default_rng(17)
+    two = 2 * math.pi
+    edges = [-3 * math.pi, -math.pi, math.pi, 3 * math.pi, 0.0, -two, two, 2 * two - math.pi]
+    xs = [
+        rng.uniform(-4, 4, 200_000),  # the branches the residual takes
+        rng.uniform(-40, 40, 200_000),  # and the fall-back
+        np.concatenate([k + np.arange(-60, 61) * np.spacing(k if k else 1.0) for k in edges]),
+        np.array([0.0, -0.0, np.nan, np.inf, -np.inf, 1e300, -1e300, 5e-324, -5e-324]),
+    ]
+    with np.errstate(invalid="ignore"):
+        for x in xs:
+            ref = (x + math.pi) % two - math.pi
+            np.testing.assert_array_equal(_bits(_wrap_angle(x)), _bits(ref))
+            # the shape is kept, and a scalar's too
+            assert _wrap_angle(x.reshape(-1, 1)).shape == (x.size, 1)
+    assert _bits(_wrap_angle(np.float64(-0.0 - math.pi))) == _bits((-0.0) % two - math.pi)
+
+
+def test_sorted_grid_nodes_are_those_of_the_sort_bit_for_bit():
+    """Crossings anywhere: inside, on grid nodes, at the ends, equal, reversed; no range too."""
+    rng = np.random.default_rng(5)
+    n, steps = 4000, 96
+    t = np.linspace(0.0, 1.0, steps + 1)
+    lo = rng.uniform(40, 60, (n, 1, 1))
+    hi = lo + rng.uniform(5, 25, (n, 1, 1))
+    hi[:50] = lo[:50]  # an empty range: every node at lo
+    g = lo + (hi - lo) * t
+    cross = lo + (hi - lo) * rng.uniform(-0.2, 1.2, (n, 1, 2))
+    k = rng.integers(0, steps + 1, (n, 1, 2))
+    on = rng.uniform(size=(n, 1, 2)) < 0.3
+    cross = np.where(on, np.take_along_axis(g, k, axis=-1), cross)  # on a node exactly
+    cross[100:200, :, 1] = cross[100:200, :, 0]  # one crossing twice
+    cross = np.clip(cross, lo, hi)  # as ray_flank_hits clips them: some at the ends
+    want = np.sort(np.concatenate([g, cross], axis=-1), axis=-1)
+    grid = _SortedGrid(lo, hi, t, cross)
+    assert grid.m == want.shape[-1]
+    got = grid.nodes(np.arange(grid.m))
+    np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+    ip = rng.integers(0, n, 500)
+    j = rng.integers(0, grid.m, (500, 9))
+    np.testing.assert_array_equal(
+        grid.take(ip, np.zeros(500, int), j), want[ip, 0][np.arange(500)[:, None], j]
+    )
+    np.testing.assert_array_equal(grid.take(ip, np.zeros(500, int), j[:, 0]), want[ip, 0, j[:, 0]])
+
+
+@pytest.mark.parametrize("name", list(GEARS))
+def test_fast_bisection_is_the_reference_bit_for_bit(table1, name):
+    """Brackets about real roots, narrow and wide, with and without a root, and f = 0 at a."""
+    g = _gear(table1, name)
+    sen = sensor(41)
+    a, o, omega, tooth, flank, z, roll = poses(g, 3 + zlib.crc32(name.encode()), 30)
+    e, ag, og = stripe_pose(g, sen, a, o, omega, tooth, flank, z, roll)
+    d = emitter_rays(ag, og, sen.gammas)
+    near, far = ray_depth_range(sen.gammas, sen.standoff, sen.depth_of_field)
+    rho, _, _ = ray_flank_hits(g, tooth, flank, e, d, near, far, coarse=None)
+    ip, ir = np.nonzero(np.isfinite(rho))
+    assert ip.size > 100
+    rng = np.random.default_rng(ip.size)
+    k = ip.size
+    width = 10.0 ** rng.uniform(-13, 0, k)  # some brackets collapse early, some late
+    lo = rho[ip, ir] - width * rng.uniform(0, 1, k)
+    hi = lo + width
+    hi[: k // 8] = lo[: k // 8] + 0.3  # some need not hold the root
+    e1, d1 = e[ip], d[ip, ir]
+    fa, _ = _residual(g, tooth[ip], flank[ip], e1 + lo[:, None] * d1)
+    sa = np.sign(fa)
+    sa[: k // 16] = 0.0  # the start's residual 0: every step goes right
+    ref = _bisect_reference(g, tooth[ip], flank[ip], e1, d1, lo, hi, sa)
+    fast = _bisect(g, tooth[ip], flank[ip], e1, d1, lo.copy(), hi.copy(), sa)
+    for x, y in zip(fast, ref, strict=True):
+        np.testing.assert_array_equal(_bits(x), _bits(y))
+    # the brackets shrank to the float resolution about the root
+    assert np.median(np.abs(ref[1] - ref[0])) < 1e-12
 
 
 def test_the_line_scanners_housing_is_in_the_body_check(table1):

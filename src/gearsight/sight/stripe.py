@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gearsight.geometry.flank import flank_surface, profile_polar_angle
+from gearsight.geometry.flank import flank_surface, profile_polar_angle, tooth_angle
 from gearsight.geometry.gear import Gear
 from gearsight.sight.line_sensor import (
     LineSensor,
@@ -60,19 +60,52 @@ def flank_roll_limits(gear: Gear) -> tuple[float, float]:
     return gear.roll_at_diameter(max(gear.base_diameter, gear.root_diameter)), gear.tip_roll
 
 
+TWO_PI = 2.0 * math.pi
+
+
+def _wrap_angle(x: NDArray) -> NDArray:
+    """``(x + pi) % (2 pi) - pi`` bit for bit (rad), in half the time of numpy's ``%``.
+
+    ``v = x + pi``; numpy's float remainder is ``fmod(v, 2 pi)`` (exact),
+    plus ``2 pi`` (rounded) when that is negative, and +0 for a zero. For
+    ``v`` in ``[2 pi, 4 pi)`` that is ``v - 2 pi`` (exact by Sterbenz' lemma),
+    in ``[0, 2 pi)`` ``v``, in ``[-2 pi, 0)`` the rounded ``v + 2 pi``. No
+    zero here is -0 (``x + pi`` is not, nor a sum that cancels), so numpy's +0
+    needs no step. Every other ``v`` (and NaN) takes numpy's ``%`` itself.
+    Tested bit for bit against it.
+    """
+    v = x + math.pi
+    r = np.where(v < 0.0, v + TWO_PI, v)
+    np.subtract(v, TWO_PI, out=r, where=v >= TWO_PI)
+    odd = ~((v >= -TWO_PI) & (v < 2.0 * TWO_PI))
+    if odd.any():
+        r[odd] = v[odd] % TWO_PI
+    r -= math.pi
+    return r
+
+
 def _residual(gear: Gear, tooth, flank, p: NDArray) -> tuple[NDArray, NDArray]:
     """Polar angle of points p less the flank's at their radius and z, wrapped; and the roll.
 
     Inside the base circle the flank's polar angle is taken at roll 0 (so the
     residual is continuous across the base circle) and the roll is NaN.
     """
+    f, roll, _ = _residual_xyz(gear, tooth, flank, p[..., 0], p[..., 1], p[..., 2])
+    return f, roll
+
+
+def _residual_xyz(gear: Gear, tooth, flank, x, y, z, r=None) -> tuple[NDArray, NDArray, NDArray]:
+    """:func:`_residual` of the points (x, y, z) (mm), and their radius ``hypot(x, y)`` (mm).
+
+    ``r``: that radius when the caller has it (the same values bit for bit).
+    """
     rb = gear.base_radius
-    r = np.hypot(p[..., 0], p[..., 1])
+    r = np.hypot(x, y) if r is None else r
     with np.errstate(invalid="ignore"):
         roll = np.sqrt((r / rb) ** 2 - 1.0)
-    theta = profile_polar_angle(gear, tooth, flank, p[..., 2], np.where(r < rb, 0.0, roll))
-    f = (np.arctan2(p[..., 1], p[..., 0]) - theta + math.pi) % (2 * math.pi) - math.pi
-    return f, roll
+    theta = profile_polar_angle(gear, tooth, flank, z, np.where(r < rb, 0.0, roll))
+    f = _wrap_angle(np.arctan2(y, x) - theta)
+    return f, roll, r
 
 
 #: Margin (mm) by which a ray's range must miss the flank's radii or z to be left out.
@@ -107,8 +140,9 @@ def _may_meet_flank(gear: Gear, e: NDArray, d: NDArray, lo: NDArray, hi: NDArray
     def rad(t):
         return np.hypot(ex + t * dx, ey + t * dy)
 
-    r_max = np.maximum(rad(lo), rad(hi))
-    r_min = np.minimum(np.minimum(rad(lo), rad(hi)), rad(star))
+    r_lo_end, r_hi_end = rad(lo), rad(hi)
+    r_max = np.maximum(r_lo_end, r_hi_end)
+    r_min = np.minimum(np.minimum(r_lo_end, r_hi_end), rad(star))
     r_ok = (r_max >= small - PRUNE_MARGIN) & (r_min <= big + PRUNE_MARGIN)
     return z_ok & r_ok
 
@@ -119,7 +153,7 @@ SCREEN_STRIDE = 8
 SCREEN_REL, SCREEN_ABS = 1e-9, 1e-12
 
 
-def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb) -> NDArray:
+def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb, r_a=None, r_b=None, r_star=None) -> NDArray:
     """Whether |residual| > 0 is proven on each ray interval [ra, rb_]; arrays broadcast together.
 
     Along the ray x(rho) = e + rho d the residual's modulus ``|f|`` (the
@@ -140,6 +174,9 @@ def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb) -> NDArray:
     grid nodes, a change of |f| of at least 2 (pi - 1) > 4; ``L (rb_ - ra) < 4``
     rules that out too. Both tests carry the margins :data:`SCREEN_REL`,
     :data:`SCREEN_ABS`; an interval with NaN or r_min = 0 is never proven.
+    ``r_a``, ``r_b``, ``r_star``: the radii at ``ra``, ``rb_`` and the
+    interval's point nearest the axis when the caller has them (taken by the
+    same operations, the same values bit for bit).
     """
     ex, ey = e[..., 0], e[..., 1]
     dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
@@ -151,7 +188,9 @@ def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb) -> NDArray:
         def rad(t):
             return np.hypot(ex + t * dx, ey + t * dy)
 
-        r1, r2, r3 = rad(ra), rad(rb_), rad(star)
+        r1 = rad(ra) if r_a is None else r_a
+        r2 = rad(rb_) if r_b is None else r_b
+        r3 = rad(star) if r_star is None else r_star
         r_min = np.minimum(np.minimum(r1, r2), r3)
         r_max = np.maximum(r1, r2)
         beta = np.sqrt(np.maximum((r_max / gear.base_radius) ** 2 - 1.0, 0.0))
@@ -160,16 +199,89 @@ def _no_root_between(gear: Gear, e, d, ra, rb_, fa, fb) -> NDArray:
         return (np.abs(fa) + np.abs(fb) > span) & (span < 4.0) & (r_min > 0)
 
 
+class _SortedGrid:
+    """The sorted bracketing grid of :func:`ray_flank_hits`, node by node, without building it.
+
+    The grid of a ray is ``sort(concat(lo + (hi - lo) t, [c_1, c_2]))``: the
+    ``steps + 1`` nodes of ``t`` (nondecreasing, as ``t`` is) and the two
+    clipped base-circle crossings. With ``i_1``, ``i_2`` the counts of
+    nodes below the smaller and the larger crossing, sorted node ``j`` is
+    ``g[j]`` before ``i_1``, the smaller crossing at ``i_1``, ``g[j - 1]``
+    up to ``i_2``, the larger at ``i_2 + 1`` and ``g[j - 2]`` after: the
+    sorted values bit for bit, each node taken by the same operations
+    (tested against the sort).
+
+    Parameters
+    ----------
+    lo, hi : ndarray, shape (P, n, 1)
+        Range along each ray (mm).
+    t : ndarray, shape (steps + 1,)
+    cross : ndarray, shape (P, n, 2)
+        The crossings, clipped to [lo, hi] (mm).
+    """
+
+    def __init__(self, lo, hi, t, cross):
+        self.t = t
+        self.m = t.size + 2
+        self.lo = lo
+        self.span = hi - lo
+        self.c_lo = np.minimum(cross[..., :1], cross[..., 1:])
+        self.c_hi = np.maximum(cross[..., :1], cross[..., 1:])
+        self.i1 = self._count_below(self.c_lo)
+        self.i2 = self._count_below(self.c_hi)
+
+    def _g(self, k, lo, span):
+        """Unsorted node k (int array, clipped to the grid) of rays (lo, span)."""
+        return lo + span * self.t[np.clip(k, 0, self.t.size - 1)]
+
+    def _count_below(self, c):
+        """Number of nodes ``lo + span t`` below c: the least k with node k >= c."""
+        n = self.t.size
+        lo, span = self.lo, self.span
+        with np.errstate(invalid="ignore", divide="ignore"):
+            est = np.where(span > 0, np.ceil((c - lo) / span * (n - 1)), 0.0)
+        k = np.clip(np.nan_to_num(est), 0, n).astype(np.int64)
+        while True:  # the estimate is off by rounding only: a step or two
+            down = (k > 0) & (self._g(k - 1, lo, span) >= c)
+            up = (k < n) & (self._g(k, lo, span) < c) & ~down
+            if not (down.any() or up.any()):
+                return k
+            k = k - down + up
+
+    def _values(self, j, lo, span, c_lo, c_hi, i1, i2):
+        kk = j - (j > i1) - (j > i2 + 1)
+        v = self._g(kk, lo, span)
+        v = np.where(j == i1, c_lo, v)
+        return np.where(j == i2 + 1, c_hi, v)
+
+    def nodes(self, j):
+        """Sorted nodes ``j`` (int array, shape (w,)) of every ray, shape (P, n, w)."""
+        return self._values(j, self.lo, self.span, self.c_lo, self.c_hi, self.i1, self.i2)
+
+    def take(self, ip, ir, j):
+        """Sorted nodes ``j`` (int array, shape (K,) or (K, w)) of rays (ip, ir), shape of j."""
+        par = [x[ip, ir, 0] for x in (self.lo, self.span, self.c_lo, self.c_hi, self.i1, self.i2)]
+        if j.ndim == 2:
+            par = [x[:, None] for x in par]
+        return self._values(j, *par)
+
+
 def _screened_brackets(gear: Gear, tk, fl, e, d, rho, stride: int):
     """The brackets of :func:`ray_flank_hits` on its grid, the residual taken where it may matter.
 
-    ``rho`` (P, n, m) is the sorted grid of :func:`ray_flank_hits`, ``e`` (P, 1,
+    ``rho`` (:class:`_SortedGrid`, m nodes) is the grid of :func:`ray_flank_hits`, ``e`` (P, 1,
     1, 3), ``d`` (P, n, 1, 3), ``tk``, ``fl`` (P, 1, 1). The residual is taken
     on every ``stride``-th node and the last; between two such nodes whose
     interval :func:`_no_root_between` proves free of zeros no bracket can lie,
     and elsewhere it is taken on every node of the interval by the same
     elementwise operations as on the full grid, so every value taken is the
-    full grid's bit for bit and the brackets are the same.
+    full grid's bit for bit and the brackets are the same, but for those in
+    screening intervals whose z or radius range misses the flank's by more
+    than twice :data:`PRUNE_MARGIN`: the residual is not taken there at all.
+    Such a bracket's own range misses by more than :data:`PRUNE_MARGIN` (its
+    ends' z lie between the interval's, its radii within rounding of the
+    interval's range: r^2 is convex along the ray), so :func:`ray_flank_hits`
+    would not bisect it.
 
     Returns
     -------
@@ -179,24 +291,113 @@ def _screened_brackets(gear: Gear, tk, fl, e, d, rho, stride: int):
     fa : ndarray, shape (K,)
         The residual at each bracket's start.
     """
-    m = rho.shape[-1]
+    m = rho.m
     cidx = np.unique(np.r_[np.arange(0, m, stride), m - 1])
-    rc = rho[..., cidx]
-    fc, _ = _residual(gear, tk, fl, e + rc[..., None] * d)
-    proven = _no_root_between(gear, e, d, rc[..., :-1], rc[..., 1:], fc[..., :-1], fc[..., 1:])
-    up, ur, uj = np.nonzero(~proven)
+    rc = rho.nodes(cidx)
+    ex, ey, ez = e[..., 0], e[..., 1], e[..., 2]
+    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+    px, py, pz = ex + rc * dx, ey + rc * dy, ez + rc * dz
+    r_c = np.hypot(px, py)  # as _residual_xyz takes it
+    ra, rb_ = rc[..., :-1], rc[..., 1:]
+    qa, qb = dx * dx + dy * dy, ex * dx + ey * dy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        star = np.clip(np.where(qa > 0, -qb / qa, ra), ra, rb_)  # as _no_root_between
+    r_s = np.hypot(ex + star * dx, ey + star * dy)
+    # the screening intervals that may hold a bracket that is bisected
+    r_lo, r_hi = flank_roll_limits(gear)
+    big = gear.base_radius * math.hypot(1.0, r_hi) + 2 * PRUNE_MARGIN
+    small = gear.base_radius * math.hypot(1.0, r_lo) - 2 * PRUNE_MARGIN
+    za, zb = pz[..., :-1], pz[..., 1:]
+    live = (np.maximum(za, zb) >= -2 * PRUNE_MARGIN) & (
+        np.minimum(za, zb) <= gear.face_width + 2 * PRUNE_MARGIN
+    )
+    live &= np.maximum(r_c[..., :-1], r_c[..., 1:]) >= small
+    live &= np.minimum(np.minimum(r_c[..., :-1], r_c[..., 1:]), r_s) <= big
+    need = np.zeros(rc.shape, dtype=bool)
+    need[..., :-1] = live
+    need[..., 1:] |= live
+    q = np.nonzero(need)
+    fc = np.full(rc.shape, np.nan)
+    tq, fq = (np.broadcast_to(v, rc.shape)[q] for v in (tk, fl))
+    fc[q], _, _ = _residual_xyz(gear, tq, fq, px[q], py[q], pz[q], r_c[q])
+    ends = (ra, rb_, fc[..., :-1], fc[..., 1:], r_c[..., :-1], r_c[..., 1:], r_s)
+    proven = _no_root_between(gear, e, d, *ends)
+    up, ur, uj = np.nonzero(live & ~proven)
     start = cidx[uj]
     node = start[:, None] + np.arange(stride + 1)  # (U, stride + 1)
     valid = node[:, 1:] <= cidx[uj + 1][:, None]  # the intervals inside the screening interval
-    rr = rho[up[:, None], ur[:, None], np.minimum(node, m - 1)]
-    p = e[up, 0, 0][:, None, :] + rr[..., None] * d[up, ur, 0][:, None, :]
-    f, _ = _residual(gear, tk[up, 0, 0][:, None], fl[up, 0, 0][:, None], p)
+    # the residual at the inner nodes; at the ends it is the screening's (the same values):
+    # the last node is min(start + stride, m - 1), which is cidx[uj + 1]
+    rr = rho.take(up, ur, np.minimum(node[:, 1:-1], m - 1))
+    eu = [v[up, 0, 0][:, None] for v in (ex, ey, ez)]
+    du = [v[up, ur, 0][:, None] for v in (dx, dy, dz)]
+    tu, fu = tk[up, 0, 0][:, None], fl[up, 0, 0][:, None]
+    fi, _, _ = _residual_xyz(gear, tu, fu, *(eu[c] + rr * du[c] for c in range(3)))
+    f = np.concatenate([fc[up, ur, uj][:, None], fi, fc[up, ur, uj + 1][:, None]], axis=1)
     fa, fb = f[:, :-1], f[:, 1:]
     with np.errstate(invalid="ignore"):
         cand = (np.sign(fa) != np.sign(fb)) & (np.abs(fa) < 1.0) & (np.abs(fb) < 1.0)
     cand |= fa == 0.0
     ci, ck = np.nonzero(cand & valid)
     return up[ci], ur[ci], start[ci] + ck, fa[ci, ck]
+
+
+def _bisect_reference(gear: Gear, tooth, flank, e, d, a, b, sa) -> tuple[NDArray, NDArray]:
+    """:data:`BISECT_STEPS` bisection steps of the residual on brackets [a, b] (mm), the reference.
+
+    ``tooth``, ``flank``, ``a``, ``b`` and ``sa`` (the sign of the residual
+    at ``a``) have shape (K,), ``e`` and ``d`` (K, 3): the bracket's ray
+    ``e + rho d``. Returns the final (a, b).
+    """
+    for _ in range(BISECT_STEPS):
+        m = 0.5 * (a + b)
+        fm, _ = _residual(gear, tooth, flank, e + m[:, None] * d)
+        left = np.sign(fm) == sa
+        a = np.where(left, m, a)
+        b = np.where(left, b, m)
+    return a, b
+
+
+def _bisect(gear: Gear, tooth, flank, e, d, a, b, sa) -> tuple[NDArray, NDArray]:
+    """:func:`_bisect_reference` bit for bit, in less time; same arguments and result.
+
+    Each step takes the residual by the same elementwise operations in the
+    same order (:func:`_residual`, :func:`profile_polar_angle`), with what
+    does not change along the bisection taken once: the tooth angle, the
+    flank sign and the ray's coordinates. A bracket that a step leaves as
+    it is stays so (the step is a function of (a, b) alone) and leaves the
+    loop. Tested bit for bit against the reference.
+    """
+    rb, k, beta_o = gear.base_radius, gear.twist_rate, gear.beta_o
+    ta = tooth_angle(gear, tooth)
+    gam = np.asarray(flank, dtype=float)
+    ex, ey, ez = (np.ascontiguousarray(e[:, c]) for c in range(3))
+    dx, dy, dz = (np.ascontiguousarray(d[:, c]) for c in range(3))
+    a, b = np.array(a, dtype=float), np.array(b, dtype=float)
+    live = np.arange(a.size)
+    la, lb, lsa = a, b, np.asarray(sa)
+    for _ in range(BISECT_STEPS):
+        m = 0.5 * (la + lb)
+        px, py = ex + m * dx, ey + m * dy
+        r = np.hypot(px, py)
+        with np.errstate(invalid="ignore"):
+            roll = np.sqrt((r / rb) ** 2 - 1.0)
+        beta = np.where(r < rb, 0.0, roll)
+        alpha_x = beta_o - (beta - np.arctan(beta))
+        theta = ta + (ez + m * dz) * k + 0.0 - gam * alpha_x
+        fm = _wrap_angle(np.arctan2(py, px) - theta)
+        left = np.sign(fm) == lsa
+        na = np.where(left, m, la)
+        nb = np.where(left, lb, m)
+        moved = (na != la) | (nb != lb)
+        a[live], b[live] = na, nb
+        if not moved.all():
+            live = live[moved]
+            la, lb, lsa = na[moved], nb[moved], lsa[moved]
+            ex, ey, ez, dx, dy, dz, ta, gam = (v[moved] for v in (ex, ey, ez, dx, dy, dz, ta, gam))
+        else:
+            la, lb = na, nb
+    return a, b
 
 
 def ray_flank_hits(
@@ -294,8 +495,8 @@ def ray_flank_hits(
         sq = np.sqrt(np.where(disc > 0, disc, np.nan))
         cross = np.concatenate([(-qb - sq) / qa, (-qb + sq) / qa], axis=-1)
     cross = np.clip(np.where(np.isfinite(cross), cross, lo), lo, hi)
-    rho = np.sort(np.concatenate([lo + (hi - lo) * t, cross], axis=-1), axis=-1)
     if coarse is None or coarse < 2:
+        rho = np.sort(np.concatenate([lo + (hi - lo) * t, cross], axis=-1), axis=-1)
         f, _ = _residual(gear, tk, fl, e + rho[..., None] * d)
         fa, fb = f[..., :-1], f[..., 1:]
         with np.errstate(invalid="ignore"):
@@ -303,10 +504,12 @@ def ray_flank_hits(
         cand |= fa == 0.0
         ip, ir, ik = np.nonzero(cand)
         f_start = fa[ip, ir, ik]
+        a, b = rho[ip, ir, ik], rho[ip, ir, ik + 1]
     else:
-        ip, ir, ik, f_start = _screened_brackets(gear, tk, fl, e, d, rho, coarse)
+        grid = _SortedGrid(lo, hi, t, cross)
+        ip, ir, ik, f_start = _screened_brackets(gear, tk, fl, e, d, grid, coarse)
+        a, b = grid.take(ip, ir, ik), grid.take(ip, ir, ik + 1)
     # bisect the candidate brackets only (one or two per ray)
-    a, b = rho[ip, ir, ik], rho[ip, ir, ik + 1]
     e1, d1 = e[ip, 0, 0], d[ip, ir, 0]
     t1, f1 = np.asarray(tooth)[ip], np.asarray(flank)[ip]
     sa = np.sign(f_start)
@@ -316,12 +519,8 @@ def ray_flank_hits(
         keep = _may_meet_flank(gear, e1, d1[:, None], a[:, None], b[:, None])[:, 0]
         ip, ir, ik, a, b = ip[keep], ir[keep], ik[keep], a[keep], b[keep]
         e1, d1, t1, f1, sa = e1[keep], d1[keep], t1[keep], f1[keep], sa[keep]
-    for _ in range(BISECT_STEPS):
-        m = 0.5 * (a + b)
-        fm, _ = _residual(gear, t1, f1, e1 + m[:, None] * d1)
-        left = np.sign(fm) == sa
-        a = np.where(left, m, a)
-        b = np.where(left, b, m)
+    bisect = _bisect_reference if coarse is None or coarse < 2 else _bisect
+    a, b = bisect(gear, t1, f1, e1, d1, a, b, sa)
     root = np.where(sa == 0.0, a, 0.5 * (a + b))
     p = e1 + root[:, None] * d1
     _, roll = _residual(gear, t1, f1, p)
