@@ -13,7 +13,9 @@ measures each line with the stripe windows of :mod:`gearsight.sight.stripe`
 and counts as violations: each empty cell of the density grid of a flank's
 evaluation area, each line whose sensor body fails the clearance, each
 sweep faster than its line spacing allows at the line rate, each line
-spacing above the cell height, and each flank of the selection that is
+spacing above the cell height, each end of a flank's evaluation area that
+its points do not bracket (the rule of ``docs/line-scanner.md`` section 3,
+written anew in :func:`_unbracketed`), and each flank of the selection that is
 neither swept nor listed unreachable. The selection is the document's
 ``flanks`` (what ``plan`` was asked for, ``--teeth`` and ``--flanks``
 included), or the gear file's ``[points]`` in a document without one.
@@ -63,6 +65,69 @@ def _grid(lengths, z, rb, area, cell_arc, cell_z):
     return occ
 
 
+#: Points per line and lines per roll length the evaluation's local cubic interpolation needs.
+NODES = 4
+
+
+def _unbracketed(lines, area) -> list[str]:
+    """The ends of the evaluation area that a flank's lines do not bracket (written anew here).
+
+    ``lines`` holds each line's measured (roll lengths, z) in mm. A line
+    with at least :data:`NODES` points reaches the roll lengths between its
+    lowest and highest point. L_alpha is bracketed at an end when
+    :data:`NODES` such lines have a point at or beyond it; L_beta at an end
+    when at every roll length of L_alpha at least :data:`NODES` lines reach
+    it and one of them lies there at or beyond that end of L_beta (z
+    interpolated linearly along the line). The roll lengths tried: 801
+    evenly over L_alpha with its ends, and 1e-9 mm either side of every
+    line's ends.
+    """
+    (l0, l1), (z0, z1) = area
+    full = []
+    for L, z in lines:
+        if len(L) >= NODES:
+            o = np.argsort(L)
+            full.append((np.asarray(L)[o], np.asarray(z)[o]))
+    out = []
+    low = sum(1 for L, _ in full if L[0] <= l0)
+    if low < NODES:
+        reach = min((float(L[0]) for L, _ in full), default=math.nan)
+        out.append(
+            f"the root end of L_alpha (roll length {l0:.3f} mm) is not bracketed: {low} line(s) "
+            f"reach it (the lowest point is at {reach:.3f} mm)"
+        )
+    high = sum(1 for L, _ in full if L[-1] >= l1)
+    if high < NODES:
+        reach = max((float(L[-1]) for L, _ in full), default=math.nan)
+        out.append(
+            f"the tip end of L_alpha (roll length {l1:.3f} mm) is not bracketed: {high} line(s) "
+            f"reach it (the highest point is at {reach:.3f} mm)"
+        )
+    ends = [v for L, _ in full for v in (L[0] - 1e-9, L[0] + 1e-9, L[-1] - 1e-9, L[-1] + 1e-9)]
+    at = np.concatenate([np.linspace(l0, l1, 801), np.asarray(ends, dtype=float)])
+    at = np.unique(at[(at >= l0) & (at <= l1)])
+    z_lo = np.full(at.size, np.inf)
+    z_hi = np.full(at.size, -np.inf)
+    count = np.zeros(at.size, dtype=int)
+    for L, z in full:
+        on = (at >= L[0]) & (at <= L[-1])
+        zi = np.interp(at, L, z)
+        count += on
+        z_lo[on] = np.minimum(z_lo[on], zi[on])
+        z_hi[on] = np.maximum(z_hi[on], zi[on])
+    for name, end, bad in (
+        ("lower", z0, (count < NODES) | (z_lo > z0)),
+        ("upper", z1, (count < NODES) | (z_hi < z1)),
+    ):
+        if bad.any():
+            out.append(
+                f"the {name} end of L_beta (z {end:.3f} mm) is not bracketed at roll lengths "
+                f"{at[bad].min():.3f}-{at[bad].max():.3f} mm ({int(bad.sum())} of {at.size} "
+                f"tried)"
+            )
+    return out
+
+
 def verify_sweeps(doc: dict, plan_path: str | Path | None = None) -> SweepCheck:
     """Check a line-scanner plan document; see the module docstring.
 
@@ -97,6 +162,7 @@ def _verify(doc: dict, plan_path) -> SweepCheck:
     rb = g.base_radius
     k = math.tan(g.helix_angle) / (0.5 * g.reference_diameter)
     occupied: dict[tuple[int, int], np.ndarray] = {}
+    traces: dict[tuple[int, int], list] = {}
     for n, sw in enumerate(doc["sweeps"]):
         tooth, side = int(sw["tooth"]), 1 if sw["flank"] == "right" else -1
         z_a, z_b, lines = sw["z_start_mm"], sw["z_end_mm"], int(sw["lines"])
@@ -139,6 +205,9 @@ def _verify(doc: dict, plan_path) -> SweepCheck:
         )
         key = (tooth, side)
         occupied[key] = occ if key not in occupied else occupied[key] | occ
+        for i in range(lines):
+            q = m.measured[i]
+            traces.setdefault(key, []).append((rb * m.roll[i][q], m.z[i][q]))
     if "flanks" in doc:  # the selection planned (the command line may override [points])
         wanted = {(int(u["tooth"]), 1 if u["flank"] == "right" else -1) for u in doc["flanks"]}
     else:
@@ -152,6 +221,8 @@ def _verify(doc: dict, plan_path) -> SweepCheck:
             out.coverage[key] = float(occ.mean())
             for i, j in np.argwhere(~occ):
                 out.violations.append(f"{name}: cell ({i}, {j}) of the evaluation area is empty")
+            for msg in _unbracketed(traces[key], area):
+                out.violations.append(f"{name}: {msg}")
         elif key not in listed:
             out.violations.append(f"{name}: neither swept nor listed unreachable")
     return out

@@ -472,16 +472,21 @@ def cloud_sections(
     cloud: LineScanCloud,
     sections: ArrayLike,
     points: int = DEFAULT_SECTION_POINTS,
+    profile_range: tuple[float, float] | None = None,
 ) -> MeasuredPoints:
     """Resample a cloud into transverse sections, as points on the measured flank.
 
     Per tooth flank: along each line, the deviation and z at ``points`` roll
-    lengths evenly over the flank's measured roll lengths; then, at each roll
-    length, across the lines (sorted by their z there) at each section plane.
-    Both steps are the local cubic interpolation of the evaluation, so the
-    resampled deviation is exact for deviations of degree up to 3 in roll
-    length and z, and never extrapolated: a roll length a line does not reach,
-    or a plane outside the lines, gives no point.
+    lengths evenly over the profile evaluation range L_alpha, its ends
+    included (or, without ``profile_range``, over the flank's measured roll
+    lengths); then, at each roll length, across the lines (sorted by their z
+    there) at each section plane. Both steps are the local cubic
+    interpolation of the evaluation, so the resampled deviation is exact for
+    deviations of degree up to 3 in roll length and z, and never
+    extrapolated: a roll length a line does not reach, or a plane outside the
+    lines, gives no point. A cloud whose points bracket L_alpha and L_beta
+    (the density rule, ``docs/line-scanner.md`` section 3) gives traces over
+    the whole of L_alpha in every plane of L_beta.
 
     Parameters
     ----------
@@ -489,6 +494,8 @@ def cloud_sections(
         Section planes z (mm).
     points : int
         Roll lengths per section.
+    profile_range : (float, float), optional
+        L_alpha, roll lengths (mm) of the grid's ends.
 
     Returns
     -------
@@ -503,7 +510,10 @@ def cloud_sections(
     for k, g in sorted({(int(a), int(b)) for a, b in zip(cloud.tooth, cloud.flank, strict=True)}):
         on = np.nonzero((cloud.tooth == k) & (cloud.flank == g))[0]
         L_all = dv.roll_length[on]
-        grid = np.linspace(L_all.min(), L_all.max(), points)
+        if profile_range is None:
+            grid = np.linspace(L_all.min(), L_all.max(), points)
+        else:
+            grid = np.linspace(profile_range[0], profile_range[1], points)
         lines = np.unique(cloud.line[on])
         zl = np.full((lines.size, grid.size), np.nan)
         yl = np.full((lines.size, grid.size), np.nan)
@@ -533,6 +543,54 @@ def cloud_sections(
         raise InputError("cloud", "no section point could be resampled from the cloud")
     p = np.concatenate(out)
     return MeasuredPoints(p, np.zeros(p.shape[0]), np.arange(p.shape[0]) + 2, source="<cloud>")
+
+
+def roll_sampling_notes(
+    gear: Gear,
+    cloud: LineScanCloud,
+    profile_range: tuple[float, float],
+    points: int = DEFAULT_SECTION_POINTS,
+) -> list[str]:
+    """Notes for the flanks whose lines sample part of L_alpha coarser than the resampling grid.
+
+    A line's points are evenly spaced on the surface, so in roll length L
+    they lie about ``r_b ds / L`` apart (ds their spacing on the surface):
+    far apart near the base circle. Where two neighbouring points of a line
+    are more than the grid spacing ``(L_alpha end - start) / (points - 1)``
+    (mm of roll length) apart, the interpolation along the line has too few
+    points to follow the profile there, and a waviness of period below twice
+    the gap (the Nyquist limit) is not resolved.
+
+    Returns
+    -------
+    list of str
+        One note per such tooth flank: the roll lengths (mm) where the gaps
+        exceed the grid spacing, and the largest gap.
+    """
+    lo, hi = profile_range
+    h = (hi - lo) / (points - 1)
+    dv = cloud_deviations(gear, cloud)
+    out = []
+    for k, g in sorted({(int(a), int(b)) for a, b in zip(cloud.tooth, cloud.flank, strict=True)}):
+        on = np.nonzero((cloud.tooth == k) & (cloud.flank == g))[0]
+        worst, start, end = 0.0, math.inf, -math.inf
+        for ln in np.unique(cloud.line[on]):
+            L = np.sort(dv.roll_length[on[cloud.line[on] == ln]])
+            gap = np.diff(L)
+            bad = (gap > h) & (L[1:] > lo) & (L[:-1] < hi)
+            if np.any(bad):
+                worst = max(worst, float(gap[bad].max()))
+                start = min(start, max(lo, float(L[:-1][bad].min())))
+                end = max(end, min(hi, float(L[1:][bad].max())))
+        if worst > 0.0:
+            side = "right" if g > 0 else "left"
+            out.append(
+                f"tooth {k} {side}: over roll lengths {start:.3f}-{end:.3f} mm of L_alpha the "
+                f"points of a line lie up to {worst:.3f} mm apart in roll length, more than the "
+                f"resampling grid's {h:.3f} mm: a profile waviness of period below "
+                f"{2 * worst:.2f} mm is not resolved there"
+            )
+    return out
 
 
 def evaluate_cloud(
@@ -571,10 +629,13 @@ def evaluate_cloud(
     options = options or EvaluationOptions()
     if default_roll is None:
         default_roll = roll_range(gear, PointSpec())
+    ranges = resolve_ranges(gear, options, default_roll)
     if sections is None:
-        lo, hi = resolve_ranges(gear, options, default_roll).helix
-        sections = np.linspace(lo, hi, DEFAULT_SECTIONS)
-    return evaluate(gear, cloud_sections(gear, cloud, sections, points), options, default_roll)
+        sections = np.linspace(ranges.helix[0], ranges.helix[1], DEFAULT_SECTIONS)
+    sec = cloud_sections(gear, cloud, sections, points, ranges.profile)
+    ev = evaluate(gear, sec, options, default_roll)
+    ev.notes.extend(roll_sampling_notes(gear, cloud, ranges.profile, points))
+    return ev
 
 
 __all__ = [
@@ -589,6 +650,7 @@ __all__ = [
     "deviated_ray_hits",
     "evaluate_cloud",
     "line_scan_cloud",
+    "roll_sampling_notes",
     "stripe_poses",
     "sweep_stripe_poses",
 ]
