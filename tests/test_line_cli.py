@@ -40,6 +40,8 @@ def noise_free(line_plan):
 
 
 def test_noise_free_cloud_evaluates_back_within_half_a_micrometre(line_plan, noise_free):
+    """Over the FULL L_alpha and L_beta: the resampled traces span all of L_alpha in every
+    section (the plan's points bracket the evaluation area, ``docs/line-scanner.md`` 3)."""
     from gearsight.io.files import load_gear
     from gearsight.io.line_cloud import load_line_cloud
     from gearsight.metrology.deviations import transverse_coordinates
@@ -49,30 +51,100 @@ def test_noise_free_cloud_evaluates_back_within_half_a_micrometre(line_plan, noi
     cloud_path, doc = noise_free
     assert doc["measured"]["used"] > 100
     lo, hi = doc["settings"]["profile_range_roll_length"]
-    # where each resampled section trace reaches (the sweeps' lines are tilted, so the
-    # traces near the ends of L_beta are shorter): F_alpha of a linear profile deviation
-    # is the slope times the trace's share of L_alpha
+    zs = doc["measured"]["sections_z"]
+    h_lo, h_hi = doc["settings"]["helix_range_z"]
+    assert zs[0] == pytest.approx(h_lo, abs=1e-9) and zs[-1] == pytest.approx(h_hi, abs=1e-9)
     g = load_gear(gear).gear
-    sec = cloud_sections(g, load_line_cloud(cloud_path), doc["measured"]["sections_z"])
-    reach = {}
-    for f, name in ((1, "right"), (-1, "left")):
+    sec = cloud_sections(g, load_line_cloud(cloud_path), zs, profile_range=(lo, hi))
+    for f in (1, -1):
         tc = transverse_coordinates(g, f, sec.position, tooth=1)
         on = np.abs(tc.offset) < 0.05
-        for z in doc["measured"]["sections_z"]:
+        for z in zs:
             L = g.base_radius * tc.roll[on & (np.abs(tc.z - z) < 1e-6)]
-            reach[(name, round(z, 6))] = (max(L.min(), lo), min(L.max(), hi))
+            assert L.size == 41  # every roll length of the grid, in every section
+            assert L.min() == pytest.approx(lo, abs=1e-9) and L.max() == pytest.approx(hi, abs=1e-9)
+    assert not [n for n in doc["notes"] if "does not reach" in n], doc["notes"]
     assert len(doc["profiles"]) == 10
     for p in doc["profiles"]:
         slope = SLOPES[(p["flank"], "f_Halpha")]
         assert abs(p["f_Halpha"]["value_um"] - slope) < EXACT
         assert p["f_falpha"]["value_um"] < EXACT
-        a, b = reach[(p["flank"], round(p["z"], 6))]
-        assert abs(p["F_alpha"]["value_um"] - abs(slope) * (b - a) / (hi - lo)) < EXACT
+        assert abs(p["F_alpha"]["value_um"] - abs(slope)) < EXACT  # no covered-share excuse
+    assert len(doc["helices"]) == 2
     for h in doc["helices"]:
         slope = SLOPES[(h["flank"], "f_Hbeta")]
         assert abs(h["f_Hbeta"]["value_um"] - slope) < EXACT
         assert abs(h["F_beta"]["value_um"] - abs(slope)) < EXACT
         assert h["f_fbeta"]["value_um"] < EXACT
+
+
+#: Polynomial deviations of degree <= 2 (slopes and crownings) for the full-range check.
+CROWNED = """
+[right.profile]
+slope_um = 6.0
+crowning_um = 2.5
+[right.helix]
+slope_um = -4.0
+crowning_um = 3.0
+[left.profile]
+slope_um = -3.0
+crowning_um = 2.0
+[left.helix]
+slope_um = 5.0
+"""
+
+
+def _truth(x, y):
+    """F, f_f and f_H (um) of a densely sampled deviation y (mm) over x, least-squares line."""
+    c = np.polyfit(x, y, 1)
+    r = y - np.polyval(c, x)
+    return (np.ptp(y) * 1e3, np.ptp(r) * 1e3, c[0] * (x[-1] - x[0]) * 1e3)
+
+
+def test_crowned_flanks_come_back_to_the_truth_over_the_full_ranges(line_plan, tmp_path):
+    """Slopes and crownings: every profile and helix quantity against the continuous truth."""
+    from gearsight.geometry.points import roll_range
+    from gearsight.io.deviations_file import parse_deviations
+    from gearsight.io.files import load_gear
+    from gearsight.io.line_cloud import load_line_cloud
+    from gearsight.io.schema import read_toml
+    from gearsight.metrology.deviations import flank_deviation
+    from gearsight.metrology.line_scan import evaluate_cloud
+    from gearsight.metrology.options import EvaluationOptions
+
+    _, gear, plan = line_plan
+    devf = tmp_path / "crowned.toml"
+    devf.write_text(CROWNED, encoding="utf-8")
+    cloud = tmp_path / "c.csv"
+    rc, _, err = run_cli("simulate", plan, "--deviations", devf, "--no-probe-error", "-o", cloud)
+    assert rc == 0, err
+    gf = load_gear(gear)
+    g, roll = gf.gear, roll_range(gf.gear, gf.points)
+    dev = parse_deviations(read_toml(devf, "d"), g, roll)
+    ev0 = evaluate_cloud(g, load_line_cloud(cloud), EvaluationOptions(), roll)
+    (lo, hi), (z_lo, z_hi) = ev0.ranges.profile, ev0.ranges.helix
+    # 21 sections, so that the helix's polyline follows the crowning (5 read F_beta of the
+    # right flank 0.083 um low: its top lies between two sections)
+    planes = np.linspace(z_lo, z_hi, 21)
+    ev = evaluate_cloud(g, load_line_cloud(cloud), EvaluationOptions(), roll, sections=planes)
+    L = np.linspace(lo, hi, 20001)
+    z = np.linspace(z_lo, z_hi, 20001)
+    worst = 0.0
+    assert len(ev.profiles) == 42 and len(ev.helices) == 2
+    for p in ev.profiles:
+        zs = ev.points.section_z[p.section]
+        y = flank_deviation(dev, g, 1, p.flank, L / g.base_radius, np.full(L.size, zs))
+        for n, t in zip(("F_alpha", "f_falpha", "f_Halpha"), _truth(L, y), strict=True):
+            worst = max(worst, abs(getattr(p, n).value * 1e3 - t))
+    for h in ev.helices:
+        lh = ev.ranges.helix_roll_length
+        y = flank_deviation(dev, g, 1, h.flank, np.full(z.size, lh / g.base_radius), z)
+        for n, t in zip(("F_beta", "f_fbeta", "f_Hbeta"), _truth(z, y), strict=True):
+            worst = max(worst, abs(getattr(h, n).value * 1e3 - t))
+    # the issue's bound is 0.5 um; what is left is the evaluation's reading of a parabola as
+    # the polyline through its samples (41 roll lengths, 21 sections), not the line scan:
+    # at most C h^2 / L^2 (C the crowning, h / L the sample spacing's share), 0.0075 um here
+    assert worst < 0.01, worst
 
 
 def test_the_cloud_file_holds_the_truth_and_reads_back(line_plan, noise_free):
@@ -174,24 +246,24 @@ def test_a_bad_cloud_is_one_line(line_plan, noise_free, tmp_path, edit, field):
     assert err.startswith(f"gearsight: error: {field}"), err
 
 
-def test_a_cloud_with_crowning_and_waviness_evaluates_as_exact_traces(line_plan, tmp_path):
+def test_a_cloud_with_crowning_and_waviness_against_exact_traces(line_plan, tmp_path):
     """The example deviations (crowning, 2 mm waviness) against exact profile traces.
 
     The reference traces (``simulate.trace_records``) lie in the same sections and
-    span the same roll lengths as the cloud's resampled traces. Everything agrees
-    within 0.5 um but F_alpha and f_falpha of the wavy right flank: near the base
-    circle the stripe's points, evenly spaced on the surface, are up to ~1 mm of
-    roll length apart (ds/dL = L / r_b is small there), too sparse for a 2 mm
-    waviness (``docs/line-scanner.md``, section 7).
+    span the whole of L_alpha with 401 roll lengths (the continuous profile, as
+    near as matters). Everything agrees within 0.05 um but the profile of the
+    wavy right flank: near the base circle the stripe's points, evenly spaced on
+    the surface, are up to ~1.9 mm of roll length apart (ds/dL = L / r_b is small
+    there), too sparse for a 2 mm waviness, and the evaluation says so in its
+    notes (``docs/line-scanner.md``, section 7).
     """
     from gearsight.geometry.points import roll_range
     from gearsight.io.deviations_file import parse_deviations
     from gearsight.io.files import load_gear
     from gearsight.io.line_cloud import load_line_cloud
     from gearsight.io.schema import read_toml
-    from gearsight.metrology.deviations import transverse_coordinates
     from gearsight.metrology.evaluate import evaluate
-    from gearsight.metrology.line_scan import cloud_deviations, cloud_sections, evaluate_cloud
+    from gearsight.metrology.line_scan import cloud_deviations, evaluate_cloud
     from gearsight.metrology.measured import MeasuredPoints
     from gearsight.metrology.options import EvaluationOptions
     from gearsight.metrology.simulate import trace_records
@@ -208,33 +280,33 @@ def test_a_cloud_with_crowning_and_waviness_evaluates_as_exact_traces(line_plan,
     c = load_line_cloud(cloud)
     ev = evaluate_cloud(g, c, EvaluationOptions(), roll)
     zs, rb = ev.points.section_z, g.base_radius
-    sec = cloud_sections(g, c, zs)
-    recs = []
-    for f, name in ((1, "right"), (-1, "left")):
-        tc = transverse_coordinates(g, f, sec.position, tooth=1)
-        on = np.abs(tc.offset) < 0.05
-        for z in zs:
-            L = rb * tc.roll[on & (np.abs(tc.z - z) < 1e-6)]
-            rolls = np.linspace(L.min() / rb, L.max() / rb, 81)
-            recs += [r for r in trace_records(g, dev, [1], [z], rolls) if r["flank"] == name]
+    lo, hi = ev.ranges.profile
+    rolls = np.linspace(lo, hi, 401) / rb
+    recs = trace_records(g, dev, [1], list(zs), rolls)
     p = np.array([[r["x"], r["y"], r["z"]] for r in recs])
     ref = evaluate(g, MeasuredPoints(p, np.zeros(len(p)), np.arange(len(p)) + 2),
                    EvaluationOptions(), roll)  # fmt: skip
-    wavy = []
+    wavy = {}
     for pr in ev.profiles:
         q = ref.profile(pr.tooth, pr.flank, pr.section)
+        assert q is not None and pr.trace.covered
         for n in ("F_alpha", "f_falpha", "f_Halpha"):
             diff = abs(getattr(pr, n).value - getattr(q, n).value) * 1000
-            if pr.flank == 1 and n != "f_Halpha":
-                wavy.append(diff)
+            if pr.flank == 1:
+                wavy[n] = max(wavy.get(n, 0.0), diff)
             else:
-                assert diff < 0.5, (pr.flank, pr.section, n, diff)
+                assert diff < 0.05, (pr.flank, pr.section, n, diff)
     for h in ev.helices:
         q = ref.helix(h.tooth, h.flank)
         for n in ("F_beta", "f_fbeta", "f_Hbeta"):
-            assert abs(getattr(h, n).value - getattr(q, n).value) * 1000 < 0.5
-    assert max(wavy) < 1.0  # measured 0.77 um on this plan
-    # the cause: the stripe points' spacing in roll length at the base-circle end
+            assert abs(getattr(h, n).value - getattr(q, n).value) * 1000 < 0.05
+    # measured on this plan: F_alpha 1.74, f_falpha 0.78, f_Halpha 0.29 um (docs, section 7)
+    assert max(wavy.values()) < 2.0, wavy
+    assert wavy["F_alpha"] > 0.5  # the base-circle end is too sparse: not hidden
+    # the cause: the stripe points' spacing in roll length at the base-circle end ...
     on = (c.flank == 1) & (c.line == int(np.median(c.line[c.flank == 1])))
     L = np.sort(cloud_deviations(g, c).roll_length[on])
-    assert np.diff(L)[0] > 0.5 and np.diff(L)[-1] < 0.1
+    assert L[0] < lo and np.diff(L)[0] > 1.0 and np.diff(L)[-1] < 0.1
+    # ... and the evaluation says where it is coarser than the resampling grid
+    note = [n for n in ev.notes if n.startswith("tooth 1 right: over roll lengths")]
+    assert len(note) == 1 and f"{lo:.3f}-" in note[0] and "not resolved" in note[0], ev.notes

@@ -75,6 +75,51 @@ def test_the_checker_catches_a_broken_plan(table1_plan, mistake):
     assert any(want in v for v in check.violations), check.violations[:3]
 
 
+@pytest.mark.parametrize("end", ["start", "root"])
+def test_the_checker_catches_points_that_do_not_bracket_the_area(table1_plan, end):
+    """A sweep that stops short of L_beta, or a stripe moved 0.02 mm up the profile.
+
+    The plan's sweep has a point between the base circle and L_alpha's start
+    (0.0215 mm of arc wide on Table 1, less than the stripe's point spacing
+    there): moved radially outward by 0.02 mm, which is along the involute at
+    the base circle, the sweep's lowest point lies above L_alpha's start.
+    The old planner's plan (before the bracketing rule) fails both ways.
+    """
+    import math
+
+    from conftest import TABLE1 as gear_path
+    from gearsight.geometry.flank import flank_surface
+    from gearsight.io.files import load_gear
+
+    doc = copy.deepcopy(table1_plan[0])  # passes (test_table1_sweeps_pass_...)
+    sw = doc["sweeps"][0]
+    doc["sweeps"] = [sw]
+    name = f"tooth {sw['tooth']} {sw['flank']}"
+    g = load_gear(gear_path).gear
+    if end == "start":  # drop the lines of the first 1 mm, the others where they were
+        step = (sw["z_end_mm"] - sw["z_start_mm"]) / (sw["lines"] - 1)
+        n = math.ceil(1.0 / abs(step))
+        dz = n * step
+        k = math.tan(g.helix_angle) / (0.5 * g.reference_diameter)
+        sw["z_start_mm"] += dz
+        sw["omega_start_deg"] -= math.degrees(k * dz)
+        sw["emitter_start_mm"][2] += dz
+        sw["lines"] -= n
+        side = "lower" if step > 0 else "upper"
+        want = f"{name}: the {side} end of L_beta"
+    else:
+        f = 1 if sw["flank"] == "right" else -1
+        base = flank_surface(g, sw["tooth"], f, sw["z_start_mm"], 0.0).position
+        w = math.radians(sw["omega_start_deg"])
+        u = np.array([math.cos(w) * base[0] - math.sin(w) * base[1],
+                      math.sin(w) * base[0] + math.cos(w) * base[1], 0.0])  # fmt: skip
+        u /= np.linalg.norm(u)
+        sw["emitter_start_mm"] = list(np.asarray(sw["emitter_start_mm"]) + 0.02 * u)
+        want = f"{name}: the root end of L_alpha"
+    check = verify_sweeps(doc, table1_plan[1])
+    assert any(v.startswith(want) for v in check.violations), check.violations[:5]
+
+
 def test_min_cover_is_the_fewest_rows_by_brute_force():
     rng = np.random.default_rng(7)
     for _ in range(60):
