@@ -620,7 +620,9 @@ def evaluate_cloud(
     -------
     Evaluation
         Profile per section, helix and topography per flank, pitch and runout
-        (:func:`gearsight.metrology.evaluate.evaluate`).
+        (:func:`gearsight.metrology.evaluate.evaluate`), the sections resampled
+        over L_alpha; its notes name the flanks whose lines sample part of
+        L_alpha coarser than the grid (:func:`roll_sampling_notes`).
     """
     from gearsight.geometry.points import PointSpec, roll_range
     from gearsight.metrology.evaluate import evaluate

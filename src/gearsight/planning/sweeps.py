@@ -20,7 +20,11 @@ larger than ``cell_arc`` (mm of s) x ``cell_z`` (mm of z);
 the plan covers the flank when every cell holds at least one measured
 stripe point (:class:`DensityRule`). Arc length, not roll length: near the
 base circle ``ds/dL = L / r_b`` is small, and a rule in roll length would ask
-for points closer than any stripe gives.
+for points closer than any stripe gives. The points must also *bracket* the
+area, so that the evaluation's local cubic interpolation, which never
+extrapolates, spans all of it (:func:`bracket_gaps`): 4 lines with a point
+beyond each end of L_alpha, and at every roll length 4 lines reaching it
+with one beyond each end of L_beta (:func:`_bracket_cover` makes the cover do so).
 
 **Time model** (:mod:`gearsight.planning.timing`). A sweep costs its
 approach and retract (a CMM move of the scene's retract distance each) and
