@@ -372,16 +372,22 @@ def _middle_points(scene, sensor, gear, geom, side, roll=None):
     return (rb * m.roll[0][q]) ** 2 / (2 * rb), m.z[0][q] - zm
 
 
-def _root_shift(scene, sensor, gear, geom, side, area) -> float | None:
-    """The placement roll (rad) nearest the geometry's that brackets L_alpha's start, or None.
-
-    Bracketing: a measured point in the middle half (in arc length) of the
-    flank between its start and L_alpha's start.
-    """
+def _root_window(gear, area) -> tuple[float, float]:
+    """The middle half, in arc length (mm), of the flank between its start and L_alpha's."""
     rb = gear.base_radius
     s_f = (rb * flank_roll_limits(gear)[0]) ** 2 / (2 * rb)
     s_0 = area.roll_length[0] ** 2 / (2 * rb)
-    lo, hi = s_f + 0.25 * (s_0 - s_f), s_f + 0.75 * (s_0 - s_f)
+    return s_f + 0.25 * (s_0 - s_f), s_f + 0.75 * (s_0 - s_f)
+
+
+def _root_shift(scene, sensor, gear, geom, side, area) -> float | None:
+    """The placement roll (rad) nearest the geometry's that brackets L_alpha's start, or None.
+
+    Bracketing here: a measured point of the middle line in :func:`_root_window`,
+    which leaves room either side for the deviations of a measured flank.
+    """
+    rb = gear.base_radius
+    lo, hi = _root_window(gear, area)
     s_p = (rb * geom[4]) ** 2 / (2 * rb)
     for k in range(2 * BRACKET_SHIFTS + 1):
         t = BRACKET_SHIFT * ((k + 1) // 2) * (1 if k % 2 else -1)
@@ -414,12 +420,11 @@ def _bracket_cover(
     more where it is not (up to :data:`BRACKET_Z_TRIES` times). An empty list
     when no bracketing cover is found.
     """
-    (z0, z1), l0 = area.z, area.roll_length[0]
-    rb = gear.base_radius
+    z0, z1 = area.z
     geoms = list(found)
     arcs = [_middle_points(scene, sensor, gear, g, side)[0] for g in geoms]
-    s0 = l0**2 / (2 * rb)
-    if not any(np.any(a <= s0) for a in arcs):
+    w_lo, w_hi = _root_window(gear, area)
+    if not any(np.any((a >= w_lo) & (a <= w_hi)) for a in arcs):
         order = sorted(range(len(geoms)), key=lambda c: arcs[c].min() if arcs[c].size else 1e9)
         done = False
         for c in order:
