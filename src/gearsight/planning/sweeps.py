@@ -21,10 +21,8 @@ the plan covers the flank when every cell holds at least one measured
 stripe point (:class:`DensityRule`). Arc length, not roll length: near the
 base circle ``ds/dL = L / r_b`` is small, and a rule in roll length would ask
 for points closer than any stripe gives. The points must also *bracket* the
-area, so that the evaluation's local cubic interpolation, which never
-extrapolates, spans all of it (:func:`bracket_gaps`): 4 lines with a point
-beyond each end of L_alpha, and at every roll length 4 lines reaching it
-with one beyond each end of L_beta (:func:`_bracket_cover` makes the cover do so).
+area (:mod:`gearsight.planning.sweep_bracket`), so that the evaluation's
+local cubic, which never extrapolates, spans all of it.
 
 **Time model** (:mod:`gearsight.planning.timing`). A sweep costs its
 approach and retract (a CMM move of the scene's retract distance each) and
@@ -54,6 +52,15 @@ from numpy.typing import NDArray
 from gearsight.geometry.flank import flank_surface
 from gearsight.geometry.frames import rotate_z
 from gearsight.geometry.gear import Gear
+from gearsight.planning.sweep_bracket import (
+    BRACKET_Z_MARGIN,
+    BRACKET_Z_TRIES,
+    bracket_gaps,
+    middle_points,
+    root_shift,
+    root_window,
+    with_z_range,
+)
 from gearsight.planning.timing import (
     MachineTimes,
     cmm_move_time,
@@ -63,7 +70,7 @@ from gearsight.planning.timing import (
 from gearsight.sight.head import IndexPositions
 from gearsight.sight.line_sensor import LineSensor, stripe_direction
 from gearsight.sight.scene import Scene
-from gearsight.sight.stripe import flank_roll_limits, measure_stripes, stripe_pose
+from gearsight.sight.stripe import measure_stripes, stripe_pose
 
 #: Line spacing as a share of the density cell height (margin for tilted stripes).
 SPACING_SHARE = 0.9
@@ -83,17 +90,6 @@ SCREEN_INCIDENCE = math.radians(65.0)
 SCREEN_ALONG = 0.5
 #: The wide screening: (index positions, incidence, |s . t_psi|).
 WIDE_SCREEN = (40, math.radians(75.0), 0.9)
-#: Nodes of the evaluation's local interpolation (``traces.local_interpolation_weights``):
-#: a line takes part with this many points at least, and a roll length with this many lines.
-BRACKET_NODES = 4
-#: Placement shifts tried for the root-end bracket: multiples of this arc length (mm) ...
-BRACKET_SHIFT = 0.004
-#: ... up to this many either way (the stripe's points are ~0.05 mm apart there).
-BRACKET_SHIFTS = 16
-#: Margin of the z extension past the bracket (share of the line spacing), and the most
-#: extra lines added at an end whose bracket the full check finds short.
-BRACKET_Z_MARGIN = 0.25
-BRACKET_Z_TRIES = 4
 
 
 @dataclass(frozen=True)
@@ -208,58 +204,6 @@ def covered_cells(
     return out
 
 
-def bracket_gaps(
-    lines: list[tuple[NDArray, NDArray]], area: EvaluationArea, grid: int = 401
-) -> dict[str, NDArray]:
-    """Where the points of a flank's lines fail to bracket its evaluation area (the planner's test).
-
-    The bracketing rule (``docs/line-scanner.md``, section 3): a line takes
-    part when it holds :data:`BRACKET_NODES` measured points or more, and it
-    *reaches* the roll lengths between its lowest and its highest point. The
-    points bracket L_alpha when that many lines have a point at or below its
-    start (``root``) and at or above its end (``tip``); they bracket L_beta
-    when, at every roll length of L_alpha, that many lines reach it and the
-    lowest of them there lies at or below the start of L_beta (``z_low``) and
-    the highest at or above its end (``z_high``). Tested on ``grid`` roll
-    lengths evenly over L_alpha, its ends included, and just inside and
-    outside every line's ends.
-
-    Parameters
-    ----------
-    lines : list of (ndarray, ndarray)
-        Each line's measured points: roll length L (mm, ascending) and z (mm).
-
-    Returns
-    -------
-    dict of str to ndarray
-        ``root``, ``tip``: shape (0,) when bracketed, else the roll length end
-        (mm), shape (1,); ``z_low``, ``z_high``: the roll lengths (mm) where
-        that end of L_beta is not bracketed (empty when it is).
-    """
-    (l0, l1), (z0, z1) = area.roll_length, area.z
-    use = [(L, z) for L, z in lines if L.size >= BRACKET_NODES]
-    out = {
-        "root": np.array([] if sum(L[0] <= l0 for L, _ in use) >= BRACKET_NODES else [l0]),
-        "tip": np.array([] if sum(L[-1] >= l1 for L, _ in use) >= BRACKET_NODES else [l1]),
-    }
-    ends = np.array([x for L, _ in use for x in (L[0], L[-1])])
-    at = np.concatenate([np.linspace(l0, l1, grid), ends - 1e-9, ends + 1e-9])
-    at = np.unique(at[(at >= l0) & (at <= l1)])
-    lo = np.full(at.size, np.inf)
-    hi = np.full(at.size, -np.inf)
-    n = np.zeros(at.size, dtype=np.int64)
-    for L, z in use:
-        inside = (at >= L[0]) & (at <= L[-1])
-        zz = np.interp(at, L, z)
-        lo = np.where(inside, np.minimum(lo, zz), lo)
-        hi = np.where(inside, np.maximum(hi, zz), hi)
-        n += inside
-    few = n < BRACKET_NODES
-    out["z_low"] = at[few | (lo > z0)]
-    out["z_high"] = at[few | (hi < z1)]
-    return out
-
-
 def _facing_omega(gear: Gear, flank: int, a: NDArray, z: float, roll: float) -> float:
     """Table angle that turns tooth 1's flank normal at (z, roll) onto -a in the x-y plane."""
     return _facing_omega_of(a, flank_surface(gear, 1, flank, z, roll).normal)
@@ -355,63 +299,14 @@ def _line_check(scene, sensor, gear, sw: Sweep, area, rule):
     return cells, lines, bool(m.body_clear.all())
 
 
-def _middle_points(scene, sensor, gear, geom, side, roll=None):
-    """Arc length s and z less the placement z (mm) of a sweep's middle line's points.
-
-    The full stripe, every ray; ``roll`` (rad) replaces the placement's roll.
-    """
-    i, a, o, w, r0, z0, z1 = geom
-    zm = 0.5 * (z0 + z1)
-    roll = r0 if roll is None else roll
-    e, a_g, o_g = stripe_pose(
-        gear, sensor, a, o, np.array([w - gear.twist_rate * (zm - z0)]), 1, side, zm, roll
-    )
-    m = measure_stripes(scene, sensor, e, a_g, o_g, 1, side)
-    q = m.measured[0]
-    rb = gear.base_radius
-    return (rb * m.roll[0][q]) ** 2 / (2 * rb), m.z[0][q] - zm
-
-
-def _root_window(gear, area) -> tuple[float, float]:
-    """The middle half, in arc length (mm), of the flank between its start and L_alpha's."""
-    rb = gear.base_radius
-    s_f = (rb * flank_roll_limits(gear)[0]) ** 2 / (2 * rb)
-    s_0 = area.roll_length[0] ** 2 / (2 * rb)
-    return s_f + 0.25 * (s_0 - s_f), s_f + 0.75 * (s_0 - s_f)
-
-
-def _root_shift(scene, sensor, gear, geom, side, area) -> float | None:
-    """The placement roll (rad) nearest the geometry's that brackets L_alpha's start, or None.
-
-    Bracketing here: a measured point of the middle line in :func:`_root_window`,
-    which leaves room either side for the deviations of a measured flank.
-    """
-    rb = gear.base_radius
-    lo, hi = _root_window(gear, area)
-    s_p = (rb * geom[4]) ** 2 / (2 * rb)
-    for k in range(2 * BRACKET_SHIFTS + 1):
-        t = BRACKET_SHIFT * ((k + 1) // 2) * (1 if k % 2 else -1)
-        roll = math.sqrt(2 * rb * (s_p + t)) / rb
-        arc, _ = _middle_points(scene, sensor, gear, geom, side, roll)
-        if np.any((arc >= lo) & (arc <= hi)):
-            return roll
-    return None
-
-
-def _with_z_range(gear, geom, lo, hi) -> tuple:
-    """Tooth 1's sweep geometry over placement z in [lo, hi], its table angle at lo."""
-    i, a, o, w, roll, z0, _ = geom
-    return (i, a, o, w - gear.twist_rate * (lo - z0), roll, lo, hi)
-
-
 def _bracket_cover(
     gear, sensor, scene, side, found, cands, area, rule, spacing, speed, times, retract
 ) -> list[tuple]:
-    """The cover's sweeps made to bracket the evaluation area (the rule of :func:`bracket_gaps`).
+    """The cover's sweeps made to bracket the evaluation area (``sweep_bracket.bracket_gaps``).
 
     The sweep whose lowest point is lowest is moved along the profile by
     less than the stripe's point spacing there until a point falls between
-    the flank's start and L_alpha's start (:func:`_root_shift`); where none
+    the flank's start and L_alpha's start (``sweep_bracket.root_shift``); where none
     of the cover's sweeps can, the first other candidate that can is added.
     Each sweep's z range is then set from its middle line's full stripe so
     that its lines reach past both ends of L_beta at every roll length, and
@@ -422,13 +317,13 @@ def _bracket_cover(
     """
     z0, z1 = area.z
     geoms = list(found)
-    arcs = [_middle_points(scene, sensor, gear, g, side)[0] for g in geoms]
-    w_lo, w_hi = _root_window(gear, area)
+    arcs = [middle_points(scene, sensor, gear, g, side)[0] for g in geoms]
+    w_lo, w_hi = root_window(gear, area)
     if not any(np.any((a >= w_lo) & (a <= w_hi)) for a in arcs):
         order = sorted(range(len(geoms)), key=lambda c: arcs[c].min() if arcs[c].size else 1e9)
         done = False
         for c in order:
-            roll = _root_shift(scene, sensor, gear, geoms[c], side, area)
+            roll = root_shift(scene, sensor, gear, geoms[c], side, area)
             if roll is not None:
                 g = geoms[c]
                 geoms[c] = (g[0], g[1], g[2], g[3], roll, g[5], g[6])
@@ -438,7 +333,7 @@ def _bracket_cover(
             for g in cands:
                 if any(g is f for f in found):
                     continue
-                roll = _root_shift(scene, sensor, gear, g, side, area)
+                roll = root_shift(scene, sensor, gear, g, side, area)
                 if roll is not None:
                     geoms.append((g[0], g[1], g[2], g[3], roll, g[5], g[6]))
                     done = True
@@ -448,7 +343,7 @@ def _bracket_cover(
     margin = BRACKET_Z_MARGIN * spacing
     ext = []
     for g in geoms:
-        _, dz = _middle_points(scene, sensor, gear, g, side)
+        _, dz = middle_points(scene, sensor, gear, g, side)
         if not dz.size:
             return []
         ext.append([z0 - float(dz.max()) - margin, z1 - float(dz.min()) + margin])
@@ -456,7 +351,7 @@ def _bracket_cover(
         cells, lines, body = None, [], True
         for g, (lo, hi) in zip(geoms, ext, strict=True):
             sw = _sweep_for(
-                gear, sensor, _with_z_range(gear, g, lo, hi), 1, side, spacing, speed, times,
+                gear, sensor, with_z_range(gear, g, lo, hi), 1, side, spacing, speed, times,
                 retract,
             )  # fmt: skip
             c, ln, ok = _line_check(scene, sensor, gear, sw, area, rule)
@@ -467,7 +362,7 @@ def _bracket_cover(
         if not body or not cells.all() or gaps["root"].size or gaps["tip"].size:
             return []
         if not gaps["z_low"].size and not gaps["z_high"].size:
-            return [_with_z_range(gear, g, lo, hi) for g, (lo, hi) in zip(geoms, ext, strict=True)]
+            return [with_z_range(gear, g, lo, hi) for g, (lo, hi) in zip(geoms, ext, strict=True)]
         for e in ext:
             if gaps["z_low"].size:
                 e[0] -= spacing
