@@ -270,7 +270,9 @@ def test_noise_free_scans_of_a_gear_without_runout_give_the_table_back(setup, ex
     g, sen, roll, poses = setup
     dev, c = exact_clouds["plain"]
     ev = evaluate_cloud(g, c, EvaluationOptions(), roll)
-    assert not ev.notes, ev.notes
+    # no trace is short; the only notes are the sampling's: about 19 points per line are
+    # farther apart in roll length than the 41-point grid near the base circle
+    assert ev.notes and all("is not resolved there" in n for n in ev.notes), ev.notes
     assert len(ev.profiles) == TEETH * 2 * 5 and len(ev.helices) == TEETH * 2
     worst = 0.0
 
@@ -314,7 +316,7 @@ def test_noise_free_scans_with_runout_and_crowning_evaluate_as_exact_traces(setu
     dev, c = exact_clouds["full"]
     ev = evaluate_cloud(g, c, EvaluationOptions(), roll)
     ref = reference_evaluation(g, dev, roll, ev)
-    assert not ev.notes and not ref.notes
+    assert all("is not resolved there" in n for n in ev.notes) and not ref.notes
     diffs = []
     for p in ev.profiles:
         q = ref.profile(p.tooth, p.flank, p.section)
