@@ -20,7 +20,9 @@ larger than ``cell_arc`` (mm of s) x ``cell_z`` (mm of z);
 the plan covers the flank when every cell holds at least one measured
 stripe point (:class:`DensityRule`). Arc length, not roll length: near the
 base circle ``ds/dL = L / r_b`` is small, and a rule in roll length would ask
-for points closer than any stripe gives.
+for points closer than any stripe gives. The points must also *bracket* the
+area (:mod:`gearsight.planning.sweep_bracket`), so that the evaluation's
+local cubic, which never extrapolates, spans all of it.
 
 **Time model** (:mod:`gearsight.planning.timing`). A sweep costs its
 approach and retract (a CMM move of the scene's retract distance each) and
@@ -50,6 +52,15 @@ from numpy.typing import NDArray
 from gearsight.geometry.flank import flank_surface
 from gearsight.geometry.frames import rotate_z
 from gearsight.geometry.gear import Gear
+from gearsight.planning.sweep_bracket import (
+    BRACKET_Z_MARGIN,
+    BRACKET_Z_TRIES,
+    bracket_gaps,
+    middle_points,
+    root_shift,
+    root_window,
+    with_z_range,
+)
 from gearsight.planning.timing import (
     MachineTimes,
     cmm_move_time,
@@ -263,6 +274,103 @@ def _line_cover(scene, sensor, gear, sw: Sweep, area, rule, lines=None) -> NDArr
     return covered_cells(rb * m.roll[m.measured], m.z[m.measured], rb, area, rule)
 
 
+def _line_check(scene, sensor, gear, sw: Sweep, area, rule):
+    """The planner's full check of a sweep: covered cells, each line's points, all bodies clear.
+
+    Returns
+    -------
+    cells : ndarray of bool, shape (n_s, n_z)
+    lines : list of (ndarray, ndarray)
+        Each line's measured roll lengths (mm, ascending) and z (mm).
+    body_ok : bool
+    """
+    omega, _, e_m = line_poses(gear, sw)
+    a, o = np.asarray(sw.a), np.asarray(sw.o)
+    e_g = rotate_z(e_m, -omega)
+    a_g, o_g = rotate_z(a, -omega), rotate_z(o, -omega)
+    m = measure_stripes(scene, sensor, e_g, a_g, o_g, sw.tooth, sw.flank)
+    rb = gear.base_radius
+    cells = covered_cells(rb * m.roll[m.measured], m.z[m.measured], rb, area, rule)
+    lines = []
+    for i in range(sw.lines):
+        q = m.measured[i]
+        order = np.argsort(m.roll[i][q], kind="stable")
+        lines.append((rb * m.roll[i][q][order], m.z[i][q][order]))
+    return cells, lines, bool(m.body_clear.all())
+
+
+def _bracket_cover(
+    gear, sensor, scene, side, found, cands, area, rule, spacing, speed, times, retract
+) -> list[tuple]:
+    """The cover's sweeps made to bracket the evaluation area (``sweep_bracket.bracket_gaps``).
+
+    The sweep whose lowest point is lowest is moved along the profile by
+    less than the stripe's point spacing there until a point falls between
+    the flank's start and L_alpha's start (``sweep_bracket.root_shift``); where none
+    of the cover's sweeps can, the first other candidate that can is added.
+    Each sweep's z range is then set from its middle line's full stripe so
+    that its lines reach past both ends of L_beta at every roll length, and
+    the full check (every line, every ray) must find every cell covered,
+    every body clear and the area bracketed, an end extended by one line
+    more where it is not (up to :data:`BRACKET_Z_TRIES` times). An empty list
+    when no bracketing cover is found.
+    """
+    z0, z1 = area.z
+    geoms = list(found)
+    arcs = [middle_points(scene, sensor, gear, g, side)[0] for g in geoms]
+    w_lo, w_hi = root_window(gear, area)
+    if not any(np.any((a >= w_lo) & (a <= w_hi)) for a in arcs):
+        order = sorted(range(len(geoms)), key=lambda c: arcs[c].min() if arcs[c].size else 1e9)
+        done = False
+        for c in order:
+            roll = root_shift(scene, sensor, gear, geoms[c], side, area)
+            if roll is not None:
+                g = geoms[c]
+                geoms[c] = (g[0], g[1], g[2], g[3], roll, g[5], g[6])
+                done = True
+                break
+        if not done:  # an extra sweep from the other candidates
+            for g in cands:
+                if any(g is f for f in found):
+                    continue
+                roll = root_shift(scene, sensor, gear, g, side, area)
+                if roll is not None:
+                    geoms.append((g[0], g[1], g[2], g[3], roll, g[5], g[6]))
+                    done = True
+                    break
+        if not done:
+            return []
+    margin = BRACKET_Z_MARGIN * spacing
+    ext = []
+    for g in geoms:
+        _, dz = middle_points(scene, sensor, gear, g, side)
+        if not dz.size:
+            return []
+        ext.append([z0 - float(dz.max()) - margin, z1 - float(dz.min()) + margin])
+    for _ in range(BRACKET_Z_TRIES + 1):
+        cells, lines, body = None, [], True
+        for g, (lo, hi) in zip(geoms, ext, strict=True):
+            sw = _sweep_for(
+                gear, sensor, with_z_range(gear, g, lo, hi), 1, side, spacing, speed, times,
+                retract,
+            )  # fmt: skip
+            c, ln, ok = _line_check(scene, sensor, gear, sw, area, rule)
+            cells = c if cells is None else cells | c
+            lines += ln
+            body &= ok
+        gaps = bracket_gaps(lines, area)
+        if not body or not cells.all() or gaps["root"].size or gaps["tip"].size:
+            return []
+        if not gaps["z_low"].size and not gaps["z_high"].size:
+            return [with_z_range(gear, g, lo, hi) for g, (lo, hi) in zip(geoms, ext, strict=True)]
+        for e in ext:
+            if gaps["z_low"].size:
+                e[0] -= spacing
+            if gaps["z_high"].size:
+                e[1] += spacing
+    return []
+
+
 def _sweep_for(gear, sensor, sw_geom, tooth, flank, spacing, speed, times, retract) -> Sweep:
     """Sweep of a tooth from tooth 1's geometry (index, omega, roll, z range)."""
     i, a, o, w1, roll, z0, z1 = sw_geom
@@ -404,6 +512,11 @@ def side_cover(
         found = _full_cover(
             gear, sensor, scene, side, cands, cols, area, rule, spacing, speed, times, retract
         )
+        if found:
+            found = _bracket_cover(
+                gear, sensor, scene, side, found, cands, area, rule, spacing, speed, times,
+                retract,
+            )  # fmt: skip
         if found:
             return found
     return []
