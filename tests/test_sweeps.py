@@ -198,3 +198,50 @@ def test_the_mount_prune_chooses_as_planning_every_mount_in_full(monkeypatch, ta
     # brute force: every mount in full, the fewest flanks lost
     lost = {r: sum(3 for s in (1, -1) if not covers[(r, s)]) for r in mounts}
     assert min(lost, key=lambda r: (lost[r], r)) in got
+
+
+def test_an_extra_sweep_brackets_the_root_end_when_no_placement_shift_can(monkeypatch, tmp_path):
+    """The bracketing's last resort (``planning/sweeps._bracket_cover``): a sweep added.
+
+    Table 1 never needs it: a shift of a cover sweep's placement always puts a
+    point between the base circle and L_alpha's start. Here no cover sweep may
+    shift, so the planner must add another candidate that can, and the plan
+    must still pass the independent check (every cell, the bracket, clearance).
+    The left flank of tooth 1: there the added sweep brackets the area (on the
+    right flank it does not, and the flank is reported unreachable:
+    ``docs/line-scanner.md`` section 5, limits).
+    """
+    import gearsight.planning.sweeps as sw
+
+    real_cover, real_shift = sw._bracket_cover, sw.root_shift
+    cover_ids: set[int] = set()
+    added: list[tuple] = []
+
+    def cover(gear, sensor, scene, side, found, cands, *rest):
+        cover_ids.update(id(g) for g in found)
+        out = real_cover(gear, sensor, scene, side, found, cands, *rest)
+        added.append((side, len(found), len(out)))
+        return out
+
+    def shift(scene, sensor, gear, geom, side, area):
+        return None if id(geom) in cover_ids else real_shift(scene, sensor, gear, geom, side, area)
+
+    monkeypatch.setattr(sw, "_bracket_cover", cover)
+    monkeypatch.setattr(sw, "root_shift", shift)
+    out = tmp_path / "plan.json"
+    rc, _, err = run_cli(
+        "plan", TABLE1, "--probe", "typical-line-scanner", "--head", "ph10", "--teeth", "1",
+        "--flanks", "left", "-o", out,
+    )  # fmt: skip
+    assert rc == 0, err
+    doc = json.loads(out.read_text(encoding="utf-8"))
+    # every side that reached the bracketing got one sweep more than its cover
+    assert added and all(n_out == n_found + 1 for _, n_found, n_out in added), added
+    per_flank = {}
+    for s in doc["sweeps"]:
+        per_flank[s["flank"]] = per_flank.get(s["flank"], 0) + 1
+    assert per_flank == {"left": 2} and doc["unreachable"] == [], per_flank
+    check = verify_sweeps(doc, out)
+    assert check.violations == []
+    rc, stdout, _ = run_cli("verify", out)
+    assert rc == 0 and "0 violation(s)" in stdout
