@@ -36,15 +36,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gearsight.geometry.flank import flank_surface
-from gearsight.geometry.frames import rotate_z
 from gearsight.geometry.gear import Gear
 from gearsight.metrology.deviations import UM
 from gearsight.metrology.line_scan import LineNoise
-from gearsight.metrology.simulate import ProbeErrorModel, planned_measurements
+from gearsight.metrology.simulate import ProbeErrorModel, planned_point_errors
 from gearsight.metrology.uncertainty import COVERAGE, Linear, combine_arrays, t_factor
 from gearsight.planning.sweeps import DensityRule, EvaluationArea, covered_cells
-from gearsight.sight.probe import orientation_angles
 from gearsight.sight.stripe import StripeMeasure
 
 #: Fewest points of a trace for its slope to count.
@@ -105,13 +102,7 @@ def point_plan_prediction(
     Every planned point counts as measured (the plan's unreachable points
     are not in its setups); it sits at the standoff (no standoff deviation).
     """
-    pm = planned_measurements(doc)
-    m = model.for_probe(pm.triangulation_angle, pm.measuring_range)
-    n_m = rotate_z(flank_surface(gear, pm.tooth, pm.flank, pm.z, pm.roll).normal, pm.table_angle)
-    alpha, phi = orientation_angles(n_m, pm.a, pm.o)
-    scale = np.cos(alpha) / math.cos(gear.base_helix_angle)
-    sig = m.sigma(alpha, phi, 0.0) * scale
-    bias = m.bias(alpha, phi, 0.0) * scale
+    pm, _, _, _, sig, bias = planned_point_errors(doc, gear, model)
     rb = gear.base_radius
     length = rb * pm.roll
     l_alpha = area.roll_length[1] - area.roll_length[0]

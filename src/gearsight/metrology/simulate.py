@@ -536,6 +536,32 @@ def simulate(
 # what a plan is expected to deliver under the model
 
 
+def planned_point_errors(doc: dict[str, Any], gear: Gear, model: ProbeErrorModel):
+    """The planned points' incidence and transverse-deviation error under a probe error model.
+
+    A range error epsilon along the beam moves the measured transverse
+    deviation by ``-epsilon cos(alpha) / cos(psi_b)``; every point at the
+    standoff (no standoff deviation).
+
+    Returns
+    -------
+    pm : PlannedMeasurements
+        The plan's measurements, shape (n,) each.
+    m : ProbeErrorModel
+        The model for the plan's probe.
+    alpha, phi : ndarray, shape (n,)
+        Incidence and triangulation-plane angle (rad).
+    sigma, bias : ndarray, shape (n,)
+        Standard deviation and bias of the transverse deviation (mm).
+    """
+    pm = planned_measurements(doc)
+    m = model.for_probe(pm.triangulation_angle, pm.measuring_range)
+    n_m = rotate_z(flank_surface(gear, pm.tooth, pm.flank, pm.z, pm.roll).normal, pm.table_angle)
+    alpha, phi = orientation_angles(n_m, pm.a, pm.o)
+    scale = np.cos(alpha) / math.cos(gear.base_helix_angle)
+    return pm, m, alpha, phi, m.sigma(alpha, phi, 0.0) * scale, m.bias(alpha, phi, 0.0) * scale
+
+
 def predicted_plan_error(
     doc: dict[str, Any], gear: Gear, model: ProbeErrorModel
 ) -> dict[str, float]:
@@ -554,13 +580,7 @@ def predicted_plan_error(
         (their root sum of squares); ``specular_share``: the share of points
         whose bias exceeds 10 % of B_s.
     """
-    pm = planned_measurements(doc)
-    m = model.for_probe(pm.triangulation_angle, pm.measuring_range)
-    n_m = rotate_z(flank_surface(gear, pm.tooth, pm.flank, pm.z, pm.roll).normal, pm.table_angle)
-    alpha, phi = orientation_angles(n_m, pm.a, pm.o)
-    scale = np.cos(alpha) / math.cos(gear.base_helix_angle)
-    sig = m.sigma(alpha, phi, 0.0) * scale
-    bias = m.bias(alpha, phi, 0.0) * scale
+    pm, m, alpha, phi, sig, bias = planned_point_errors(doc, gear, model)
     peak = np.abs(m.bias(alpha, phi, 0.0))
     return {
         "points": len(pm),
