@@ -8,23 +8,15 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 import time
 from contextlib import nullcontext
 from functools import partial
 
+from gearsight.cli.signals import Interrupted, catch_signals, exit_code, restore
 from gearsight.errors import InputError
 
 EXIT_INCOMPLETE = 3
-
-
-class BatchInterrupted(BaseException):
-    """A signal (SIGTERM) asked the batch to stop."""
-
-    def __init__(self, signum: int):
-        super().__init__(f"signal {signum}")
-        self.signum = signum
 
 
 def register(subparsers) -> None:
@@ -148,13 +140,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
     executor = partial(B.open_executor, args.workers, args.scheduler, args.local_cluster)
     counts = dict.fromkeys(B.STATUSES, 0)
 
-    def raise_on_signal(signum, frame):
-        raise BatchInterrupted(signum)
-
     t0 = time.perf_counter()
-    old = {signal.SIGTERM: signal.signal(signal.SIGTERM, raise_on_signal)}
-    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:  # not a background job
-        old[signal.SIGINT] = signal.signal(signal.SIGINT, raise_on_signal)
+    old = catch_signals()  # the command's own (cli/signals.py); here too for direct calls
     try:
         with _progress(len(cat.jobs)) as bar:
             task = bar.add_task("batch", total=len(cat.jobs), counts="") if bar else None
@@ -171,17 +158,15 @@ def cmd_batch(args: argparse.Namespace) -> int:
                     bar.update(task, advance=1, counts=shown)
 
             report = B.run_batch(cat, args.output, settings, executor, on_result)
-    except (BatchInterrupted, KeyboardInterrupt) as e:
-        signum = e.signum if isinstance(e, BatchInterrupted) else signal.SIGINT
+    except (Interrupted, KeyboardInterrupt) as e:
         print(
             f"gearsight: batch interrupted; {args.output}/summary.csv lists the jobs done. "
             "Run the same command again to resume.",
             file=sys.stderr,
         )
-        return 128 + int(signum)
+        return exit_code(e)
     finally:
-        for signum, handler in old.items():
-            signal.signal(signum, handler)
+        restore(old)
     _print_report(report, time.perf_counter() - t0)
     bad = report.count("failed") + report.count("error")
     if not args.allow_partial:
